@@ -1,0 +1,1025 @@
+//! Mesh saliency (Lee, Varshney & Jacobs 2005).
+//!
+//! placeholder docs
+
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use super::{CurvatureMethod, SurfaceMesh};
+
+/// ε of Lee et al. 2005: 0.3 % of the bounding-box diagonal.
+pub const DEFAULT_SALIENCY_EPSILON: f64 = 0.003;
+
+/// The centre scales σᵢ of the centre-surround operator, in units of ε.
+pub const SALIENCY_SCALES: [f64; 5] = [2.0, 3.0, 4.0, 5.0, 6.0];
+
+/// The eight distinct Gaussian widths the five scales need (σᵢ and 2σᵢ), in units of ε.
+const WIDTHS: [f64; 8] = [2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0];
+
+/// For scale i: (index of σᵢ, index of 2σᵢ) in [`WIDTHS`].
+const SCALE_WIDTHS: [(usize, usize); 5] = [(0, 2), (1, 4), (2, 5), (3, 6), (4, 7)];
+
+/// Default fast-mode lattice resolution: cells per Gaussian width σ.
+pub const DEFAULT_CELLS_PER_SIGMA: f64 = 3.0;
+
+/// How the Gaussian-weighted means are computed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SaliencyMode {
+    /// The definition, summed over every vertex in range: cost grows with the number of
+    /// vertices within 2σ of each vertex, i.e. quadratically under refinement.
+    Exact,
+    /// Clustered sources, evaluated on a sparse lattice and interpolated back: cost per
+    /// vertex bounded whatever the density.
+    Fast {
+        /// Lattice cells per Gaussian width σ (the quality knob), in `[1, 16]`. Higher is
+        /// closer to [`SaliencyMode::Exact`] and slower (about quadratically).
+        cells_per_sigma: f64,
+    },
+}
+
+impl SaliencyMode {
+    /// Fast mode at [`DEFAULT_CELLS_PER_SIGMA`].
+    pub const FAST: SaliencyMode = SaliencyMode::Fast {
+        cells_per_sigma: DEFAULT_CELLS_PER_SIGMA,
+    };
+}
+
+impl Default for SaliencyMode {
+    fn default() -> Self {
+        SaliencyMode::Exact
+    }
+}
+
+/// Which per-vertex curvature the saliency measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SaliencyCurvature {
+    /// Signed mean curvature H, as in Lee et al. 2005.
+    #[default]
+    SignedMean,
+    /// Unsigned |H|.
+    AbsMean,
+}
+
+/// Which box's diagonal ε is a fraction of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SaliencyBoundingBox {
+    /// The box aligned with the principal axes of the surface (area-weighted covariance of
+    /// the vertex positions): it turns with the model, so saliency is pose-invariant.
+    #[default]
+    Principal,
+    /// The axis-aligned box of the input positions (the normalisation of [`SurfaceMesh`]);
+    /// its diagonal, and so the saliency, changes when the model is rotated.
+    AxisAligned,
+}
+
+/// Parameters of [`mesh_saliency`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SaliencyOptions {
+    /// Exact or fast evaluation.
+    pub mode: SaliencyMode,
+    /// Signed or unsigned mean curvature.
+    pub curvature: SaliencyCurvature,
+    /// ε as a fraction of the bounding-box diagonal, in `[1e-5, 0.05]`.
+    pub epsilon: f64,
+    /// The box whose diagonal ε refers to.
+    pub bounding_box: SaliencyBoundingBox,
+}
+
+impl Default for SaliencyOptions {
+    fn default() -> Self {
+        Self {
+            mode: SaliencyMode::Exact,
+            curvature: SaliencyCurvature::SignedMean,
+            epsilon: DEFAULT_SALIENCY_EPSILON,
+            bounding_box: SaliencyBoundingBox::Principal,
+        }
+    }
+}
+
+impl SaliencyOptions {
+    /// Default options in fast mode.
+    pub fn fast() -> Self {
+        Self {
+            mode: SaliencyMode::FAST,
+            ..Self::default()
+        }
+    }
+}
+
+/// Why saliency cannot be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SaliencyError {
+    /// The curvature slice does not have one value per surface vertex.
+    #[error("got {found} curvature values for {expected} surface vertices")]
+    CurvatureLength {
+        /// Surface vertex count.
+        expected: usize,
+        /// Length of the curvature slice.
+        found: usize,
+    },
+    /// ε is not finite or outside `[1e-5, 0.05]`.
+    #[error("saliency epsilon must be in [1e-5, 0.05] of the bounding-box diagonal, got {0}")]
+    InvalidEpsilon(f64),
+    /// The fast-mode quality is not finite or outside `[1, 16]`.
+    #[error("fast saliency cells_per_sigma must be in [1, 16], got {0}")]
+    InvalidCellsPerSigma(f64),
+}
+
+impl SurfaceMesh {
+    /// Saliency of every surface vertex, in `[0, 1]`, from the default curvature estimator
+    /// ([`CurvatureMethod::default`]). See [`mesh_saliency`].
+    pub fn saliency(&self, options: &SaliencyOptions) -> Result<Vec<f32>, SaliencyError> {
+        let curvature = self.curvature(CurvatureMethod::default());
+        mesh_saliency(self, &curvature.mean, options)
+    }
+}
+
+/// Saliency of every surface vertex of `mesh`, in `[0, 1]`, from `mean_curvature` (one
+/// value per surface vertex, any units). Non-finite curvature counts as zero; isolated
+/// vertices (in no triangle) take no part and get 0. See the module documentation for the
+/// definition.
+pub fn mesh_saliency(
+    mesh: &SurfaceMesh,
+    mean_curvature: &[f32],
+    options: &SaliencyOptions,
+) -> Result<Vec<f32>, SaliencyError> {
+    let n = mesh.vertex_count();
+    if mean_curvature.len() != n {
+        return Err(SaliencyError::CurvatureLength {
+            expected: n,
+            found: mean_curvature.len(),
+        });
+    }
+    if !(options.epsilon.is_finite() && (1e-5..=0.05).contains(&options.epsilon)) {
+        return Err(SaliencyError::InvalidEpsilon(options.epsilon));
+    }
+    if let SaliencyMode::Fast { cells_per_sigma } = options.mode
+        && !(cells_per_sigma.is_finite() && (1.0..=16.0).contains(&cells_per_sigma))
+    {
+        return Err(SaliencyError::InvalidCellsPerSigma(cells_per_sigma));
+    }
+
+    let active: Vec<u32> = (0..n as u32)
+        .filter(|&v| !mesh.neighbors(v as usize).is_empty())
+        .collect();
+    if active.is_empty() {
+        return Ok(vec![0.0; n]);
+    }
+    let all_positions = mesh.normalized_positions();
+    let points: Vec<DVec3> = active.iter().map(|&v| all_positions[v as usize]).collect();
+    let curvature: Vec<f64> = active
+        .iter()
+        .map(|&v| {
+            let c = mean_curvature[v as usize];
+            let c = if c.is_finite() { c as f64 } else { 0.0 };
+            match options.curvature {
+                SaliencyCurvature::SignedMean => c,
+                SaliencyCurvature::AbsMean => c.abs(),
+            }
+        })
+        .collect();
+    let epsilon = saliency_epsilon(mesh, options);
+    let scale_maps = match options.mode {
+        SaliencyMode::Exact => exact_scale_maps(&points, &curvature, epsilon),
+        SaliencyMode::Fast { cells_per_sigma } => {
+            fast_scale_maps(&points, &curvature, epsilon, cells_per_sigma)
+        }
+    };
+    let noise_floor = NOISE_FLOOR * curvature.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+    Ok(combine_scales(mesh, &active, &scale_maps, noise_floor))
+}
+
+/// ε in the normalised coordinates of [`SurfaceMesh::normalized_positions`] (where the
+/// axis-aligned bounding-box diagonal is 1) for `options`.
+pub fn saliency_epsilon(mesh: &SurfaceMesh, options: &SaliencyOptions) -> f64 {
+    match options.bounding_box {
+        SaliencyBoundingBox::AxisAligned => options.epsilon,
+        SaliencyBoundingBox::Principal => options.epsilon * principal_box_diagonal(mesh),
+    }
+}
+
+/// Below this fraction of max |C|, differences of Gaussian means are rounding noise of the
+/// f32 curvature (about 6e-8 relative), not shape.
+const NOISE_FLOOR: f64 = 1e-6;
+
+/// Normalises each scale map, weights it by Lee's (M − m̄)² and sums; the sum is normalised
+/// again. Returns one value per surface vertex (0 for inactive ones).
+fn combine_scales(
+    mesh: &SurfaceMesh,
+    active: &[u32],
+    scale_maps: &[[f64; 5]],
+    noise_floor: f64,
+) -> Vec<f32> {
+    let n = mesh.vertex_count();
+    let mut local = vec![u32::MAX; n];
+    for (i, &v) in active.iter().enumerate() {
+        local[v as usize] = i as u32;
+    }
+    let mut total = vec![0.0f64; active.len()];
+    for scale in 0..SALIENCY_SCALES.len() {
+        let values: Vec<f64> = scale_maps.iter().map(|s| s[scale]).collect();
+        let (lo, hi) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &s| {
+                (lo.min(s), hi.max(s))
+            });
+        let range = hi - lo;
+        if !(range > noise_floor && range.is_finite()) {
+            continue;
+        }
+        let normalised: Vec<f64> = values.iter().map(|&s| (s - lo) / range).collect();
+        // The global maximum: the first vertex holding the largest value.
+        let global = normalised
+            .iter()
+            .enumerate()
+            .fold(0, |best, (i, &s)| if s > normalised[best] { i } else { best });
+        let is_local_max = |i: usize| {
+            let s = normalised[i];
+            mesh.neighbors(active[i] as usize)
+                .iter()
+                .all(|&w| normalised[local[w as usize] as usize] <= s)
+        };
+        let (sum, count) = if active.len() >= PARALLEL_MIN {
+            (0..active.len())
+                .into_par_iter()
+                .filter(|&i| i != global && is_local_max(i))
+                .map(|i| (normalised[i], 1usize))
+                .reduce(|| (0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+        } else {
+            (0..active.len())
+                .filter(|&i| i != global && is_local_max(i))
+                .fold((0.0, 0), |a, i| (a.0 + normalised[i], a.1 + 1))
+        };
+        let mean_local_max = if count > 0 { sum / count as f64 } else { 0.0 };
+        let weight = (1.0 - mean_local_max).powi(2);
+        for (t, s) in total.iter_mut().zip(&normalised) {
+            *t += weight * s;
+        }
+    }
+    let (lo, hi) = total
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &s| {
+            (lo.min(s), hi.max(s))
+        });
+    let range = hi - lo;
+    let mut out = vec![0.0f32; n];
+    if range > 0.0 && range.is_finite() {
+        for (&v, &t) in active.iter().zip(&total) {
+            out[v as usize] = ((t - lo) / range).clamp(0.0, 1.0) as f32;
+        }
+    }
+    out
+}
+
+/// Below this many items, rayon's scheduling costs more than it saves.
+const PARALLEL_MIN: usize = 4096;
+
+// ---------------------------------------------------------------------------------------
+// Principal bounding box
+
+/// Diagonal of the surface's bounding box in its principal frame, in normalised units.
+fn principal_box_diagonal(mesh: &SurfaceMesh) -> f64 {
+    let positions = mesh.normalized_positions();
+    let areas = mesh.point_areas();
+    let total: f64 = areas.iter().sum();
+    let weight = |v: usize| {
+        if total > 0.0 {
+            areas[v]
+        } else {
+            1.0
+        }
+    };
+    let active = |v: &usize| !mesh.neighbors(*v).is_empty();
+    let n = positions.len();
+    let mut mass = 0.0;
+    let mut mean = DVec3::ZERO;
+    for v in (0..n).filter(active) {
+        mass += weight(v);
+        mean += weight(v) * positions[v];
+    }
+    if !(mass > 0.0) {
+        return 1.0;
+    }
+    mean /= mass;
+    let mut cov = [[0.0f64; 3]; 3];
+    for v in (0..n).filter(active) {
+        let d = positions[v] - mean;
+        let d = [d.x, d.y, d.z];
+        for (a, row) in cov.iter_mut().enumerate() {
+            for (b, c) in row.iter_mut().enumerate() {
+                *c += weight(v) * d[a] * d[b];
+            }
+        }
+    }
+    let axes = symmetric_eigenvectors(cov);
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for v in (0..n).filter(active) {
+        let p = positions[v];
+        let q = DVec3::new(p.dot(axes[0]), p.dot(axes[1]), p.dot(axes[2]));
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    let diagonal = (hi - lo).length();
+    if diagonal > 0.0 && diagonal.is_finite() {
+        diagonal
+    } else {
+        1.0
+    }
+}
+
+/// Orthonormal eigenvectors of a symmetric 3×3 matrix (cyclic Jacobi rotations).
+fn symmetric_eigenvectors(mut a: [[f64; 3]; 3]) -> [DVec3; 3] {
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _sweep in 0..32 {
+        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
+        let diag = a[0][0].powi(2) + a[1][1].powi(2) + a[2][2].powi(2);
+        if off <= 1e-30 * diag || off == 0.0 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q] == 0.0 {
+                continue;
+            }
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            // A ← Jᵀ A J, V ← V J for the rotation J in the (p, q) plane.
+            for k in 0..3 {
+                let (akp, akq) = (a[k][p], a[k][q]);
+                a[k][p] = c * akp - s * akq;
+                a[k][q] = s * akp + c * akq;
+            }
+            for k in 0..3 {
+                let (apk, aqk) = (a[p][k], a[q][k]);
+                a[p][k] = c * apk - s * aqk;
+                a[q][k] = s * apk + c * aqk;
+            }
+            for row in v.iter_mut() {
+                let (vkp, vkq) = (row[p], row[q]);
+                row[p] = c * vkp - s * vkq;
+                row[q] = s * vkp + c * vkq;
+            }
+        }
+    }
+    [0, 1, 2].map(|k| DVec3::new(v[0][k], v[1][k], v[2][k]))
+}
+
+// ---------------------------------------------------------------------------------------
+// Spatial grid and Gaussian sums
+
+/// Cells per axis at most, so the dense cell table stays small (≤ 2.1 M cells).
+const MAX_GRID_DIM: usize = 128;
+
+/// Points bucketed into a dense uniform grid (counting sort by cell).
+struct Grid {
+    origin: DVec3,
+    cell: f64,
+    dims: [usize; 3],
+    /// `cell_start[c]..cell_start[c + 1]` are the sorted slots of cell `c`.
+    cell_start: Vec<u32>,
+    /// Sorted slot → index of the point.
+    order: Vec<u32>,
+}
+
+impl Grid {
+    fn new(points: &[DVec3], min_cell: f64) -> Self {
+        let (lo, hi) = bounds(points);
+        let extent = (hi - lo).max(DVec3::ZERO);
+        let mut cell = min_cell.max(extent.max_element() / MAX_GRID_DIM as f64);
+        if !(cell > 0.0 && cell.is_finite()) {
+            cell = 1.0;
+        }
+        let dims = [extent.x, extent.y, extent.z]
+            .map(|e| ((e / cell).floor() as usize + 1).min(MAX_GRID_DIM + 1));
+        let mut grid = Grid {
+            origin: lo,
+            cell,
+            dims,
+            cell_start: Vec::new(),
+            order: Vec::new(),
+        };
+        let cells: Vec<u32> = points.iter().map(|&p| grid.linear(grid.cell_of(p)) as u32).collect();
+        let total = dims[0] * dims[1] * dims[2];
+        let mut start = vec![0u32; total + 1];
+        for &c in &cells {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..total {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; points.len()];
+        for (i, &c) in cells.iter().enumerate() {
+            order[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        grid.cell_start = start;
+        grid.order = order;
+        grid
+    }
+
+    fn cell_of(&self, p: DVec3) -> [usize; 3] {
+        let f = (p - self.origin) / self.cell;
+        let clamp = |x: f64, d: usize| (x.floor().max(0.0) as usize).min(d - 1);
+        [
+            clamp(f.x, self.dims[0]),
+            clamp(f.y, self.dims[1]),
+            clamp(f.z, self.dims[2]),
+        ]
+    }
+
+    fn linear(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+    }
+}
+
+fn bounds(points: &[DVec3]) -> (DVec3, DVec3) {
+    points.iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p), hi.max(p)),
+    )
+}
+
+/// Weighted sources in grid order, structure of arrays for the inner loops.
+struct Sources {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    /// How many vertices each source stands for.
+    mass: Vec<f64>,
+    /// Sum of the curvature of those vertices.
+    value: Vec<f64>,
+}
+
+impl Sources {
+    fn new(grid: &Grid, points: &[DVec3], mass: &[f64], value: &[f64]) -> Self {
+        let pick = |f: &dyn Fn(usize) -> f64| grid.order.iter().map(|&i| f(i as usize)).collect();
+        Sources {
+            x: pick(&|i| points[i].x),
+            y: pick(&|i| points[i].y),
+            z: pick(&|i| points[i].z),
+            mass: pick(&|i| mass[i]),
+            value: pick(&|i| value[i]),
+        }
+    }
+}
+
+/// A Gaussian-sum kernel: accumulates the sources of one slot range for one query point.
+trait Kernel: Sync {
+    type Acc: Copy;
+    type Out: Copy + Send + Default;
+    fn empty(&self) -> Self::Acc;
+    fn accumulate(&self, acc: &mut Self::Acc, q: DVec3, sources: &Sources, slots: std::ops::Range<usize>);
+    fn finish(&self, acc: &Self::Acc) -> Self::Out;
+}
+
+/// Slots of a run of consecutive source cells along z, with the run's box.
+struct CandidateRun {
+    slots: std::ops::Range<usize>,
+    lo: DVec3,
+    hi: DVec3,
+}
+
+/// Evaluates `kernel` at every query point over the sources within `reach`. Queries are
+/// processed per cell of `query_grid`: the cell's candidate source runs are found once, and
+/// each query skips the runs whose box is out of its reach.
+fn evaluate<K: Kernel>(
+    source_grid: &Grid,
+    sources: &Sources,
+    query_grid: &Grid,
+    queries: &[DVec3],
+    reach: f64,
+    kernel: &K,
+) -> Vec<K::Out> {
+    let occupied: Vec<usize> = (0..query_grid.cell_start.len() - 1)
+        .filter(|&c| query_grid.cell_start[c + 1] > query_grid.cell_start[c])
+        .collect();
+    let reach2 = reach * reach;
+    let per_cell = |&c: &usize| -> Vec<K::Out> {
+        let slots = query_grid.cell_start[c] as usize..query_grid.cell_start[c + 1] as usize;
+        let members = &query_grid.order[slots];
+        let (lo, hi) = members.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), &i| (lo.min(queries[i as usize]), hi.max(queries[i as usize])),
+        );
+        let runs = candidate_runs(source_grid, lo, hi, reach);
+        members
+            .iter()
+            .map(|&i| {
+                let q = queries[i as usize];
+                let mut acc = kernel.empty();
+                for run in &runs {
+                    let gap = (run.lo - q).max(q - run.hi).max(DVec3::ZERO);
+                    if gap.length_squared() < reach2 {
+                        kernel.accumulate(&mut acc, q, sources, run.slots.clone());
+                    }
+                }
+                kernel.finish(&acc)
+            })
+            .collect()
+    };
+    let sorted: Vec<K::Out> = if queries.len() >= PARALLEL_MIN {
+        occupied.par_iter().flat_map_iter(per_cell).collect()
+    } else {
+        occupied.iter().flat_map(per_cell).collect()
+    };
+    let mut out = vec![K::Out::default(); queries.len()];
+    for (&i, o) in query_grid.order.iter().zip(sorted) {
+        out[i as usize] = o;
+    }
+    out
+}
+
+/// Runs of non-empty source cells that may hold a point within `reach` of the box
+/// `[lo, hi]`.
+fn candidate_runs(grid: &Grid, lo: DVec3, hi: DVec3, reach: f64) -> Vec<CandidateRun> {
+    let reach2 = reach * reach;
+    let index_range = |a: usize| {
+        let from = ((lo[a] - reach - grid.origin[a]) / grid.cell).floor();
+        let to = ((hi[a] + reach - grid.origin[a]) / grid.cell).floor();
+        let d = grid.dims[a] as f64;
+        if to < 0.0 || from >= d {
+            return None;
+        }
+        Some((from.max(0.0) as usize, (to.min(d - 1.0)) as usize))
+    };
+    let (Some(rx), Some(ry), Some(rz)) = (index_range(0), index_range(1), index_range(2)) else {
+        return Vec::new();
+    };
+    let cell_lo = |a: usize, k: usize| grid.origin[a] + k as f64 * grid.cell;
+    // Cell boxes padded so rounding in `Grid::cell_of` cannot leave a point outside its box.
+    let pad = DVec3::splat(1e-9 * grid.cell);
+    // Squared distance between [lo, hi] and cell k along axis a.
+    let gap2 = |a: usize, k: usize| {
+        let g = (cell_lo(a, k) - hi[a]).max(lo[a] - cell_lo(a, k + 1)).max(0.0);
+        g * g
+    };
+    let mut runs: Vec<CandidateRun> = Vec::new();
+    for x in rx.0..=rx.1 {
+        let gx = gap2(0, x);
+        for y in ry.0..=ry.1 {
+            let gxy = gx + gap2(1, y);
+            if gxy >= reach2 {
+                continue;
+            }
+            let mut open = false;
+            for z in rz.0..=rz.1 {
+                if gxy + gap2(2, z) >= reach2 {
+                    open = false;
+                    continue;
+                }
+                let c = grid.linear([x, y, z]);
+                let (s, e) = (grid.cell_start[c] as usize, grid.cell_start[c + 1] as usize);
+                if s == e {
+                    open = false;
+                    continue;
+                }
+                match runs.last_mut() {
+                    Some(run) if open => {
+                        run.slots.end = e;
+                        run.hi.z = cell_lo(2, z + 1) + pad.z;
+                    }
+                    _ => runs.push(CandidateRun {
+                        slots: s..e,
+                        lo: DVec3::new(cell_lo(0, x), cell_lo(1, y), cell_lo(2, z)) - pad,
+                        hi: DVec3::new(cell_lo(0, x + 1), cell_lo(1, y + 1), cell_lo(2, z + 1))
+                            + pad,
+                    }),
+                }
+                open = true;
+            }
+        }
+    }
+    runs
+}
+
+/// e^x for x in [−0.03, 0] to about 1 ulp (Taylor to degree 6; the remainder is below
+/// 2e-16 there). Plain arithmetic, so the inner loops vectorise.
+#[inline(always)]
+fn exp_small(x: f64) -> f64 {
+    const C: [f64; 7] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+    ];
+    let mut r = C[6];
+    for k in (0..6).rev() {
+        r = r * x + C[k];
+    }
+    r
+}
+
+// ---------------------------------------------------------------------------------------
+// Exact mode
+
+/// All eight widths at once, for unit-mass sources (the vertices themselves).
+///
+/// With u = d²/(2ε²) the weight of width kε is e^(−u/k²). Every k² divides 14400, so all
+/// eight are integer powers of b = e^(−u/14400): with q = b²⁵ = e^(−u/576) and
+/// p = b¹⁴⁴ = e^(−u/100), w₁₂ = q⁴, w₈ = q⁹, w₆ = q¹⁶, w₄ = q³⁶, w₃ = q⁶⁴, w₂ = q¹⁴⁴,
+/// w₁₀ = p, w₅ = p⁴. One short polynomial and 23 multiplications replace eight `exp` calls.
+struct ExactKernel {
+    inv_two_eps2: f64,
+    /// Squared cutoff (2kε)² per width.
+    cutoff2: [f64; 8],
+}
+
+/// Per-width weight sums and weighted curvature sums.
+#[derive(Clone, Copy)]
+struct ExactAcc {
+    den: [f64; 8],
+    num: [f64; 8],
+}
+
+impl Kernel for ExactKernel {
+    type Acc = ExactAcc;
+    type Out = [f64; 5];
+
+    fn empty(&self) -> ExactAcc {
+        ExactAcc {
+            den: [0.0; 8],
+            num: [0.0; 8],
+        }
+    }
+
+    #[inline]
+    fn accumulate(&self, acc: &mut ExactAcc, q: DVec3, s: &Sources, slots: std::ops::Range<usize>) {
+        // Compact the sources in range first, so the weight loop runs without branches.
+        const CHUNK: usize = 256;
+        let mut d2s = [0.0f64; CHUNK];
+        let mut cs = [0.0f64; CHUNK];
+        let max_cut = self.cutoff2[7];
+        let mut start = slots.start;
+        while start < slots.end {
+            let end = (start + CHUNK).min(slots.end);
+            let mut n = 0;
+            for j in start..end {
+                let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
+                let d2 = dx * dx + dy * dy + dz * dz;
+                d2s[n] = d2;
+                cs[n] = s.value[j];
+                n += (d2 < max_cut) as usize;
+            }
+            self.sum_weights_dispatch(acc, &d2s[..n], &cs[..n]);
+            start = end;
+        }
+    }
+
+    fn finish(&self, acc: &ExactAcc) -> [f64; 5] {
+        let g: [f64; 8] = std::array::from_fn(|k| acc.num[k] / acc.den[k]);
+        SCALE_WIDTHS.map(|(a, b)| (g[a] - g[b]).abs())
+    }
+}
+
+impl ExactKernel {
+    fn new(epsilon: f64) -> Self {
+        Self {
+            inv_two_eps2: 1.0 / (2.0 * epsilon * epsilon),
+            cutoff2: WIDTHS.map(|k| (2.0 * k * epsilon).powi(2)),
+        }
+    }
+
+    #[inline(always)]
+    fn sum_weights_dispatch(&self, acc: &mut ExactAcc, d2s: &[f64], cs: &[f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU supports the features the function is compiled for.
+                unsafe { self.sum_weights_avx2(acc, d2s, cs) };
+                return;
+            }
+        }
+        self.sum_weights(acc, d2s, cs);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn sum_weights_avx2(&self, acc: &mut ExactAcc, d2s: &[f64], cs: &[f64]) {
+        self.sum_weights(acc, d2s, cs);
+    }
+
+    /// Adds the weights of `d2s` (all within the largest cutoff) and their curvatures.
+    #[inline(always)]
+    fn sum_weights(&self, acc: &mut ExactAcc, d2s: &[f64], cs: &[f64]) {
+        const L: usize = 4;
+        let mut den = [[0.0f64; L]; 8];
+        let mut num = [[0.0f64; L]; 8];
+        let mut d_chunks = d2s.chunks_exact(L);
+        let mut c_chunks = cs.chunks_exact(L);
+        for (d, c) in (&mut d_chunks).zip(&mut c_chunks) {
+            for l in 0..L {
+                let w = self.weights(d[l]);
+                for k in 0..8 {
+                    let wk = if d[l] < self.cutoff2[k] { w[k] } else { 0.0 };
+                    den[k][l] += wk;
+                    num[k][l] += wk * c[l];
+                }
+            }
+        }
+        for (&d, &c) in d_chunks.remainder().iter().zip(c_chunks.remainder()) {
+            let w = self.weights(d);
+            for k in 0..8 {
+                let wk = if d < self.cutoff2[k] { w[k] } else { 0.0 };
+                den[k][0] += wk;
+                num[k][0] += wk * c;
+            }
+        }
+        for k in 0..8 {
+            acc.den[k] += den[k].iter().sum::<f64>();
+            acc.num[k] += num[k].iter().sum::<f64>();
+        }
+    }
+
+    /// Weights of the widths [`WIDTHS`] at squared distance `d2`.
+    #[inline(always)]
+    fn weights(&self, d2: f64) -> [f64; 8] {
+        let u = d2 * self.inv_two_eps2;
+        let b = exp_small(-u / 14400.0);
+        let b2 = b * b;
+        let b4 = b2 * b2;
+        let b8 = b4 * b4;
+        let b16 = b8 * b8;
+        let q = b16 * b8 * b;
+        let b128 = (b16 * b16) * (b16 * b16);
+        let b128 = b128 * b128;
+        let p = b128 * b16;
+        let q2 = q * q;
+        let q4 = q2 * q2;
+        let q8 = q4 * q4;
+        let q16 = q8 * q8;
+        let q32 = q16 * q16;
+        let q64 = q32 * q32;
+        let p2 = p * p;
+        [q64 * q64 * q16, q64, q32 * q4, p2 * p2, q16, q8 * q, p, q4]
+    }
+}
+
+/// Per-vertex |G(σᵢ) − G(2σᵢ)| for the five scales, summing over every vertex in range.
+fn exact_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64) -> Vec<[f64; 5]> {
+    let reach = 2.0 * WIDTHS[7] * epsilon;
+    let grid = Grid::new(points, reach / 2.0);
+    let ones = vec![1.0; points.len()];
+    let sources = Sources::new(&grid, points, &ones, curvature);
+    evaluate(&grid, &sources, &grid, points, reach, &ExactKernel::new(epsilon))
+}
+
+// ---------------------------------------------------------------------------------------
+// Fast mode
+
+/// One Gaussian width over unit-mass sources (the vertices): the fast mode's fallback where
+/// clustering would not reduce anything.
+struct SingleKernel {
+    inv_two_sigma2: f64,
+    cutoff2: f64,
+}
+
+impl Kernel for SingleKernel {
+    type Acc = [f64; 2];
+    type Out = f64;
+
+    fn empty(&self) -> [f64; 2] {
+        [0.0; 2]
+    }
+
+    #[inline]
+    fn accumulate(&self, acc: &mut [f64; 2], q: DVec3, s: &Sources, slots: std::ops::Range<usize>) {
+        for j in slots {
+            let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
+            let d2 = dx * dx + dy * dy + dz * dz;
+            if d2 < self.cutoff2 {
+                let w = gaussian_within_cutoff(d2 * self.inv_two_sigma2);
+                acc[0] += w;
+                acc[1] += w * s.value[j];
+            }
+        }
+    }
+
+    fn finish(&self, acc: &[f64; 2]) -> f64 {
+        acc[1] / acc[0]
+    }
+}
+
+/// e^(−u) for u in [0, 2] (inside the 2σ cutoff): (e^(−u/64))⁶⁴, the argument in
+/// [−1/32, 0] where [`exp_small`] is exact to rounding.
+#[inline(always)]
+fn gaussian_within_cutoff(u: f64) -> f64 {
+    let mut w = exp_small(-u / 64.0);
+    for _ in 0..6 {
+        w *= w;
+    }
+    w
+}
+
+/// One Gaussian width over clusters, with the gradient of both sums with respect to the
+/// query point, so G can be extrapolated from a cluster's centroid to its vertices.
+struct GradientKernel {
+    inv_two_sigma2: f64,
+    inv_sigma2: f64,
+    cutoff2: f64,
+}
+
+/// Σ m·w, Σ s·w and their gradients.
+type GradientAcc = [f64; 8];
+
+impl Kernel for GradientKernel {
+    type Acc = GradientAcc;
+    /// G and ∇G.
+    type Out = (f64, [f64; 3]);
+
+    fn empty(&self) -> GradientAcc {
+        [0.0; 8]
+    }
+
+    #[inline]
+    fn accumulate(&self, acc: &mut GradientAcc, q: DVec3, s: &Sources, slots: std::ops::Range<usize>) {
+        const CHUNK: usize = 128;
+        let mut buf = [[0.0f64; CHUNK]; 5];
+        let mut start = slots.start;
+        while start < slots.end {
+            let end = (start + CHUNK).min(slots.end);
+            let mut n = 0;
+            for j in start..end {
+                let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
+                let d2 = dx * dx + dy * dy + dz * dz;
+                buf[0][n] = dx;
+                buf[1][n] = dy;
+                buf[2][n] = dz;
+                buf[3][n] = s.mass[j];
+                buf[4][n] = s.value[j];
+                n += (d2 < self.cutoff2) as usize;
+            }
+            self.sum_dispatch(acc, &buf, n);
+            start = end;
+        }
+    }
+
+    fn finish(&self, acc: &GradientAcc) -> (f64, [f64; 3]) {
+        let g = acc[1] / acc[0];
+        let grad = [0, 1, 2].map(|a| (acc[5 + a] - g * acc[2 + a]) / acc[0] * self.inv_sigma2);
+        (g, grad)
+    }
+}
+
+impl GradientKernel {
+    #[inline(always)]
+    fn sum_dispatch(&self, acc: &mut GradientAcc, buf: &[[f64; 128]; 5], n: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU supports the features the function is compiled for.
+                unsafe { self.sum_avx2(acc, buf, n) };
+                return;
+            }
+        }
+        self.sum(acc, buf, n);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn sum_avx2(&self, acc: &mut GradientAcc, buf: &[[f64; 128]; 5], n: usize) {
+        self.sum(acc, buf, n);
+    }
+
+    /// Adds the first `n` compacted sources (all within the cutoff).
+    #[inline(always)]
+    fn sum(&self, acc: &mut GradientAcc, buf: &[[f64; 128]; 5], n: usize) {
+        const L: usize = 4;
+        let mut lanes = [[0.0f64; L]; 8];
+        let full = n / L * L;
+        let mut add = |lane: usize, j: usize| {
+            let (dx, dy, dz) = (buf[0][j], buf[1][j], buf[2][j]);
+            let w = gaussian_within_cutoff((dx * dx + dy * dy + dz * dz) * self.inv_two_sigma2);
+            let (wm, ws) = (w * buf[3][j], w * buf[4][j]);
+            lanes[0][lane] += wm;
+            lanes[1][lane] += ws;
+            lanes[2][lane] += wm * dx;
+            lanes[3][lane] += wm * dy;
+            lanes[4][lane] += wm * dz;
+            lanes[5][lane] += ws * dx;
+            lanes[6][lane] += ws * dy;
+            lanes[7][lane] += ws * dz;
+        };
+        for j in (0..full).step_by(L) {
+            for lane in 0..L {
+                add(lane, j + lane);
+            }
+        }
+        for j in full..n {
+            add(0, j);
+        }
+        for (a, lane) in acc.iter_mut().zip(&lanes) {
+            *a += lane.iter().sum::<f64>();
+        }
+    }
+}
+
+/// A fast integer hasher for lattice keys (multiply-rotate, as FxHash).
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u64(&mut self, i: u64) {
+        self.0 = (self.0.rotate_left(5) ^ i).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+type KeyMap = HashMap<u64, u32, BuildHasherDefault<KeyHasher>>;
+
+/// Packs lattice coordinates (each < 2²¹) into one key.
+#[inline]
+fn pack(i: [u64; 3]) -> u64 {
+    (i[0] << 42) | (i[1] << 21) | i[2]
+}
+
+/// Clustering pays only when cells hold more vertices than this on average; otherwise the
+/// width is summed exactly over the vertices, which then costs no more.
+const MIN_VERTICES_PER_CLUSTER: f64 = 1.25;
+
+/// Per-vertex |G(σᵢ) − G(2σᵢ)|, each Gaussian mean from [`smoothed_field`].
+fn fast_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64, cells_per_sigma: f64) -> Vec<[f64; 5]> {
+    let fields: Vec<Vec<f64>> = WIDTHS
+        .par_iter()
+        .map(|&k| smoothed_field(points, curvature, k * epsilon, cells_per_sigma))
+        .collect();
+    (0..points.len())
+        .map(|v| SCALE_WIDTHS.map(|(a, b)| (fields[a][v] - fields[b][v]).abs()))
+        .collect()
+}
+
+/// G(v, σ) at every point, approximately: vertices are clustered into lattice cells of
+/// size σ / `cells_per_sigma`, each cluster standing at its centroid with its vertex count
+/// as mass. G and ∇G are evaluated at each centroid over the clusters within 2σ, and
+/// extrapolated linearly to the cluster's vertices.
+fn smoothed_field(points: &[DVec3], curvature: &[f64], sigma: f64, cells_per_sigma: f64) -> Vec<f64> {
+    let h = sigma / cells_per_sigma;
+    let reach = 2.0 * sigma;
+    let (lo, _) = bounds(points);
+    let mut cluster_of_key = KeyMap::default();
+    let mut vertex_cluster = Vec::with_capacity(points.len());
+    let mut count: Vec<f64> = Vec::new();
+    let mut sum_c: Vec<f64> = Vec::new();
+    let mut sum_p: Vec<DVec3> = Vec::new();
+    for (&p, &c) in points.iter().zip(curvature) {
+        let f = (p - lo) / h;
+        let key = pack([f.x as u64, f.y as u64, f.z as u64]);
+        let next = count.len() as u32;
+        let id = *cluster_of_key.entry(key).or_insert(next);
+        if id == next {
+            count.push(0.0);
+            sum_c.push(0.0);
+            sum_p.push(DVec3::ZERO);
+        }
+        count[id as usize] += 1.0;
+        sum_c[id as usize] += c;
+        sum_p[id as usize] += p;
+        vertex_cluster.push(id);
+    }
+    drop(cluster_of_key);
+    if count.len() as f64 * MIN_VERTICES_PER_CLUSTER > points.len() as f64 {
+        let kernel = SingleKernel {
+            inv_two_sigma2: 1.0 / (2.0 * sigma * sigma),
+            cutoff2: reach * reach,
+        };
+        let grid = Grid::new(points, reach / 2.0);
+        let ones = vec![1.0; points.len()];
+        let sources = Sources::new(&grid, points, &ones, curvature);
+        return evaluate(&grid, &sources, &grid, points, reach, &kernel);
+    }
+    let centroids: Vec<DVec3> = sum_p.iter().zip(&count).map(|(&s, &m)| s / m).collect();
+    let kernel = GradientKernel {
+        inv_two_sigma2: 1.0 / (2.0 * sigma * sigma),
+        inv_sigma2: 1.0 / (sigma * sigma),
+        cutoff2: reach * reach,
+    };
+    let grid = Grid::new(&centroids, reach / 2.0);
+    let sources = Sources::new(&grid, &centroids, &count, &sum_c);
+    let at_centroids = evaluate(&grid, &sources, &grid, &centroids, reach, &kernel);
+    let extrapolate = |(&p, &cluster): (&DVec3, &u32)| {
+        let (g, grad) = at_centroids[cluster as usize];
+        let d = p - centroids[cluster as usize];
+        g + grad[0] * d.x + grad[1] * d.y + grad[2] * d.z
+    };
+    if points.len() >= PARALLEL_MIN {
+        points.par_iter().zip(&vertex_cluster).map(extrapolate).collect()
+    } else {
+        points.iter().zip(&vertex_cluster).map(extrapolate).collect()
+    }
+}

@@ -1,0 +1,3 @@
+//! Extended cartoon rendering with 3D toon textures for Bevy.
+
+pub mod geometry;
