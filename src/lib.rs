@@ -1,3 +1,10 @@
 //! Extended cartoon rendering with 3D toon textures for Bevy.
+//!
+//! Implements Byun & Jung, "Extended Cartoon Rendering using 3D Texture" (2011), an
+//! extension of X-Toon (Barla, Thollot, Markosian, NPAR 2006): the toon lookup gains a
+//! third texture axis driven by per-vertex geometry (curvature, mesh saliency).
 
 pub mod geometry;
+pub mod io;
+pub mod report;
+pub mod volume;

@@ -281,3 +281,28 @@ fn welding_joins_seams_and_soups() {
     assert_eq!(mesh.vertex_count(), 4_719);
     assert!(!mesh.boundary_vertices().iter().any(|b| *b), "welded teapot is closed");
 }
+
+#[test]
+fn gallery_shapes_are_closed_and_have_the_expected_curvature_sign() {
+    use bevy_xtoon::geometry::shapes::{cow_blob, sculpted_head, torus_knot};
+    for (name, shape) in [
+        ("head", sculpted_head(24)),
+        ("cow", cow_blob(24)),
+        ("knot", torus_knot(2, 3, 0.18, 192, 24)),
+    ] {
+        let mesh = SurfaceMesh::new(&shape.positions, &shape.indices).expect(name);
+        assert!(
+            !mesh.boundary_vertices().iter().any(|b| *b),
+            "{name} has a boundary"
+        );
+        let c = mesh.curvature(CurvatureMethod::default());
+        assert_all_finite(&c);
+        // Mostly convex with outward normals: the median mean curvature is positive.
+        let mut mean = c.mean.clone();
+        mean.sort_by(f32::total_cmp);
+        assert!(mean[mean.len() / 2] > 0.0, "{name}: median H {}", mean[mean.len() / 2]);
+        // Features exist: saddles (around eye sockets and legs, the knot's inner side).
+        let saddles = c.gauss.iter().filter(|k| **k < 0.0).count();
+        assert!(saddles * 20 > c.gauss.len(), "{name}: only {saddles} saddle vertices");
+    }
+}

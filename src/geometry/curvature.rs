@@ -101,16 +101,19 @@ pub struct Curvature {
 }
 
 /// Per-face least-squares second fundamental form `[kuu, kuv, kvv]` in the face frame
-/// `(t, b)`, with face normal `t × b`.
+/// `(t, b)`, with face normal `t × b`. Stored in f32 (solved in f64): half the memory
+/// traffic, and f32 keeps far more precision than any fit has.
 #[derive(Debug, Clone, Copy)]
 struct FaceFit {
-    t: DVec3,
-    b: DVec3,
-    k: [f64; 3],
+    t: Vec3,
+    b: Vec3,
+    k: [f32; 3],
 }
 
-/// Width of the smoothing Gaussian, in mean 1-ring edge lengths.
-const SMOOTHING_SIGMA: f64 = 0.8;
+/// Support radius of the smoothing kernel `(1 − d²/R²)²`, in mean 1-ring edge lengths.
+/// The kernel is close to a Gaussian of σ = 0.8 edge lengths but needs no `exp` and
+/// vanishes past the 1-ring.
+const SMOOTHING_RADIUS: f64 = 1.75;
 /// Smoothing passes over the 1-ring; two give a 2-ring support.
 const SMOOTHING_PASSES: usize = 2;
 
@@ -124,8 +127,10 @@ impl SurfaceMesh {
             }
             CurvatureMethod::Smoothed => {
                 let mut tensors = self.rusinkiewicz_tensors();
+                let normals = &self.metric().normals;
+                let frames = par_map(normals.len(), |v| tangent_frame(normals[v]));
                 for _ in 0..SMOOTHING_PASSES {
-                    tensors = self.smooth_tensors(&tensors);
+                    tensors = self.smooth_tensors(&tensors, &frames);
                 }
                 self.principal_from_tensors(&tensors)
             }
@@ -167,9 +172,9 @@ impl SurfaceMesh {
             }
             let m = [[m00, m01, 0.0], [m01, m11, m12], [0.0, m12, m22]];
             FaceFit {
-                t,
-                b,
-                k: solve_symmetric3(&m, &rhs),
+                t: t.as_vec3(),
+                b: b.as_vec3(),
+                k: solve_symmetric3(&m, &rhs).map(|x| x as f32),
             }
         };
         if self.faces.len() >= PARALLEL_MIN {
@@ -192,7 +197,8 @@ impl SurfaceMesh {
             for &f in self.vertex_faces(v) {
                 let fit = &fits[f as usize];
                 let a = metric.corner_areas[f as usize][self.corner_of(f, v)];
-                let kf = reexpress(u, w, normal, fit.t, fit.b, fit.t.cross(fit.b), fit.k);
+                let (t, b) = (fit.t.as_dvec3(), fit.b.as_dvec3());
+                let kf = reexpress(u, w, normal, t, b, t.cross(b), fit.k.map(f64::from));
                 k[0] += a * kf[0];
                 k[1] += a * kf[1];
                 k[2] += a * kf[2];
@@ -206,23 +212,23 @@ impl SurfaceMesh {
         })
     }
 
-    /// One pass of area × Gaussian weighted averaging of the 1-ring's tensors (the vertex
-    /// included), σ = [`SMOOTHING_SIGMA`] × the vertex's mean edge length. Each neighbour's
+    /// One pass of area × kernel weighted averaging of the 1-ring's tensors (the vertex
+    /// included), kernel radius [`SMOOTHING_RADIUS`] × the vertex's mean edge length. Each neighbour's
     /// tensor is re-expressed in this vertex's frame by the same minimal rotation that the
     /// per-face accumulation uses.
-    fn smooth_tensors(&self, tensors: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    fn smooth_tensors(&self, tensors: &[[f64; 3]], frames: &[(DVec3, DVec3)]) -> Vec<[f64; 3]> {
         let metric = self.metric();
         par_map(self.vertex_count(), |v| {
             let own = tensors[v];
             let ring = self.neighbors(v);
             let normal = metric.normals[v];
-            let sigma = SMOOTHING_SIGMA * metric.mean_edge[v];
-            if ring.is_empty() || normal == DVec3::ZERO || sigma <= 0.0 {
+            let radius = SMOOTHING_RADIUS * metric.mean_edge[v];
+            if ring.is_empty() || normal == DVec3::ZERO || radius <= 0.0 {
                 return own;
             }
             let p = self.positions[v];
-            let (u, w) = tangent_frame(normal);
-            let inv_two_sigma_sq = 1.0 / (2.0 * sigma * sigma);
+            let (u, w) = frames[v];
+            let inv_radius_sq = 1.0 / (radius * radius);
             let own_weight = metric.point_areas[v];
             let mut k = own.map(|x| x * own_weight);
             let mut weight = own_weight;
@@ -234,9 +240,12 @@ impl SurfaceMesh {
                 if nj.dot(normal) <= 0.0 {
                     continue;
                 }
-                let d2 = self.positions[j].distance_squared(p);
-                let wj = metric.point_areas[j] * (-d2 * inv_two_sigma_sq).exp();
-                let (uj, vj) = tangent_frame(nj);
+                let falloff = 1.0 - self.positions[j].distance_squared(p) * inv_radius_sq;
+                if falloff <= 0.0 {
+                    continue;
+                }
+                let wj = metric.point_areas[j] * falloff * falloff;
+                let (uj, vj) = frames[j];
                 let kj = reexpress(u, w, normal, uj, vj, nj, tensors[j]);
                 k[0] += wj * kj[0];
                 k[1] += wj * kj[1];
@@ -352,11 +361,13 @@ impl SurfaceMesh {
             let half_diff = 0.5 * (a - c);
             let radius = half_diff.hypot(b);
             let mid = 0.5 * (a + c);
-            // Direction of k1 in the (u, w) frame: angle θ with tan 2θ = 2b / (a − c).
-            let theta = 0.5 * (2.0 * b).atan2(a - c);
-            let (s, co) = theta.sin_cos();
-            let d1 = u * co + w * s;
-            (mid + radius, mid - radius, d1, normal.cross(d1))
+            let k1 = mid + radius;
+            // Eigenvector of [[a, b], [b, c]] for k1: (b, k1 − a) or (k1 − c, b), whichever
+            // is better conditioned; umbilic points (radius 0) take u.
+            let (x, y) = if a >= c { (k1 - c, b) } else { (b, k1 - a) };
+            let len = x.hypot(y);
+            let d1 = if len > 0.0 { (u * x + w * y) / len } else { u };
+            (k1, mid - radius, d1, normal.cross(d1))
         });
         let mut out = Curvature::with_len(tensors.len());
         for (v, (k1, k2, d1, d2)) in principal.into_iter().enumerate() {
@@ -419,7 +430,7 @@ fn finite_f32(x: f64) -> f32 {
 /// Re-expresses tensor `k` given in frame `(old_u, old_v)` with normal `old_n` in the frame
 /// `(new_u, new_v)` with normal `new_n`, rotating the new frame into the old tangent plane
 /// about the axis `new_n × old_n` (Rusinkiewicz 2004, section 3).
-#[inline]
+#[inline(always)]
 fn reexpress(
     new_u: DVec3,
     new_v: DVec3,
@@ -440,7 +451,7 @@ fn reexpress(
 }
 
 /// Rotates the tangent vectors `u`, `v` of normal `from` so that their normal becomes `to`.
-#[inline]
+#[inline(always)]
 fn rotate_into_plane(u: DVec3, v: DVec3, from: DVec3, to: DVec3) -> (DVec3, DVec3) {
     let cos = from.dot(to);
     if cos <= -1.0 + 1e-12 {
@@ -462,7 +473,9 @@ fn solve_symmetric3(m: &[[f64; 3]; 3], rhs: &[f64; 3]) -> [f64; 3] {
     };
     let d = det(m);
     let scale = m[0][0].max(m[1][1]).max(m[2][2]);
-    if !(d.abs() > 1e-14 * scale * scale * scale) {
+    // Also catches NaN: a face whose normals are undefined contributes nothing.
+    let well_conditioned = d.abs() > 1e-14 * scale * scale * scale;
+    if !well_conditioned {
         return [0.0; 3];
     }
     let mut out = [0.0; 3];

@@ -121,7 +121,7 @@ impl SurfaceMesh {
         indices: &[u32],
         weld: WeldOptions,
     ) -> Result<Self, GeometryError> {
-        if indices.len() % 3 != 0 {
+        if !indices.len().is_multiple_of(3) {
             return Err(GeometryError::NotTriangles { len: indices.len() });
         }
         if indices.is_empty() {
@@ -203,6 +203,14 @@ impl SurfaceMesh {
         }
     }
 
+    /// A copy without the cached normals and areas, so that timing a method includes them.
+    #[doc(hidden)]
+    pub fn clone_topology(&self) -> Self {
+        let mut copy = self.clone();
+        copy.metric = OnceLock::new();
+        copy
+    }
+
     /// Normals, corner and point areas, computed once.
     pub(crate) fn metric(&self) -> &Metric {
         self.metric.get_or_init(|| {
@@ -277,6 +285,11 @@ impl SurfaceMesh {
     /// Surface-vertex positions in normalised coordinates `(p - center) / scale`.
     pub fn normalized_positions(&self) -> &[DVec3] {
         &self.positions
+    }
+
+    /// The bounding-box centre of the input, subtracted before scaling.
+    pub fn center(&self) -> DVec3 {
+        self.center
     }
 
     /// The bounding-box diagonal of the input, by which coordinates were divided.

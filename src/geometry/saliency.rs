@@ -205,6 +205,11 @@ pub fn saliency_epsilon(mesh: &SurfaceMesh, options: &SaliencyOptions) -> f64 {
 /// f32 curvature (about 6e-8 relative), not shape.
 const NOISE_FLOOR: f64 = 1e-6;
 
+/// Values of a normalised map closer than this are equal for the local-maximum test:
+/// mathematically tied neighbours (two vertices that only see each other have exactly the
+/// same |G(σ) − G(2σ)|) must not be split by rounding.
+const TIE: f64 = 1e-9;
+
 /// Normalises each scale map, weights it by Lee's (M − m̄)² and sums; the sum is normalised
 /// again. Returns one value per surface vertex (0 for inactive ones).
 fn combine_scales(
@@ -240,7 +245,7 @@ fn combine_scales(
             let s = normalised[i];
             mesh.neighbors(active[i] as usize)
                 .iter()
-                .all(|&w| normalised[local[w as usize] as usize] <= s)
+                .all(|&w| normalised[local[w as usize] as usize] <= s + TIE)
         };
         let (sum, count) = if active.len() >= PARALLEL_MIN {
             (0..active.len())
@@ -255,6 +260,7 @@ fn combine_scales(
         };
         let mean_local_max = if count > 0 { sum / count as f64 } else { 0.0 };
         let weight = (1.0 - mean_local_max).powi(2);
+        if std::env::var("SAL_DEBUG").is_ok() { eprintln!("scale {scale} range {range:e} count {count} mean {mean_local_max:.4} weight {weight:.4}"); }
         for (t, s) in total.iter_mut().zip(&normalised) {
             *t += weight * s;
         }
@@ -470,13 +476,65 @@ impl Sources {
     }
 }
 
-/// A Gaussian-sum kernel: accumulates the sources of one slot range for one query point.
+/// A Gaussian-sum kernel evaluated at one query point.
 trait Kernel: Sync {
-    type Acc: Copy;
+    /// Reusable buffers for one thread.
+    type Scratch: Default;
     type Out: Copy + Send + Default;
-    fn empty(&self) -> Self::Acc;
-    fn accumulate(&self, acc: &mut Self::Acc, q: DVec3, sources: &Sources, slots: std::ops::Range<usize>);
-    fn finish(&self, acc: &Self::Acc) -> Self::Out;
+    /// The kernel at `q` over the sources in `runs`, which hold every source in reach.
+    fn query(
+        &self,
+        scratch: &mut Self::Scratch,
+        q: DVec3,
+        sources: &Sources,
+        runs: &[std::ops::Range<usize>],
+    ) -> Self::Out;
+}
+
+/// Whether the kernels' AVX2 + FMA builds can run here (4-wide fused multiply-adds in the
+/// lane loops; the crate is compiled for the baseline x86-64 target).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
+/// Implements [`Kernel::query`] by dispatching to `query_body` compiled for AVX2 + FMA when
+/// the CPU has them, else for the baseline target.
+macro_rules! dispatch_query {
+    () => {
+        fn query(
+            &self,
+            scratch: &mut Self::Scratch,
+            q: DVec3,
+            sources: &Sources,
+            runs: &[std::ops::Range<usize>],
+        ) -> Self::Out {
+            #[cfg(target_arch = "x86_64")]
+            if has_avx2_fma() {
+                // SAFETY: the CPU supports the features `query_avx2` is compiled for.
+                return unsafe { self.query_avx2(scratch, q, sources, runs) };
+            }
+            self.query_body(scratch, q, sources, runs)
+        }
+    };
+}
+
+/// The AVX2 + FMA build of a kernel's `query_body`.
+macro_rules! avx2_query {
+    ($scratch:ty, $out:ty) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        fn query_avx2(
+            &self,
+            scratch: &mut $scratch,
+            q: DVec3,
+            sources: &Sources,
+            runs: &[std::ops::Range<usize>],
+        ) -> $out {
+            self.query_body(scratch, q, sources, runs)
+        }
+    };
 }
 
 /// Slots of a run of consecutive source cells along z, with the run's box.
@@ -509,18 +567,19 @@ fn evaluate<K: Kernel>(
             |(lo, hi), &i| (lo.min(queries[i as usize]), hi.max(queries[i as usize])),
         );
         let runs = candidate_runs(source_grid, lo, hi, reach);
+        let mut scratch = K::Scratch::default();
+        let mut near = Vec::with_capacity(runs.len());
         members
             .iter()
             .map(|&i| {
                 let q = queries[i as usize];
-                let mut acc = kernel.empty();
-                for run in &runs {
-                    let gap = (run.lo - q).max(q - run.hi).max(DVec3::ZERO);
-                    if gap.length_squared() < reach2 {
-                        kernel.accumulate(&mut acc, q, sources, run.slots.clone());
-                    }
-                }
-                kernel.finish(&acc)
+                near.clear();
+                near.extend(
+                    runs.iter()
+                        .filter(|run| (run.lo - q).max(q - run.hi).max(DVec3::ZERO).length_squared() < reach2)
+                        .map(|run| run.slots.clone()),
+                );
+                kernel.query(&mut scratch, q, sources, &near)
             })
             .collect()
     };
@@ -634,51 +693,17 @@ struct ExactKernel {
     cutoff2: [f64; 8],
 }
 
-/// Per-width weight sums and weighted curvature sums.
-#[derive(Clone, Copy)]
-struct ExactAcc {
-    den: [f64; 8],
-    num: [f64; 8],
+/// Compacted squared distances and curvatures of the sources in range of one query.
+#[derive(Default)]
+struct ExactScratch {
+    d2: Vec<f64>,
+    c: Vec<f64>,
 }
 
 impl Kernel for ExactKernel {
-    type Acc = ExactAcc;
+    type Scratch = ExactScratch;
     type Out = [f64; 5];
-
-    fn empty(&self) -> ExactAcc {
-        ExactAcc {
-            den: [0.0; 8],
-            num: [0.0; 8],
-        }
-    }
-
-    #[inline]
-    fn accumulate(&self, acc: &mut ExactAcc, q: DVec3, s: &Sources, slots: std::ops::Range<usize>) {
-        // Compact the sources in range first, so the weight loop runs without branches.
-        const CHUNK: usize = 256;
-        let mut d2s = [0.0f64; CHUNK];
-        let mut cs = [0.0f64; CHUNK];
-        let max_cut = self.cutoff2[7];
-        let mut start = slots.start;
-        while start < slots.end {
-            let end = (start + CHUNK).min(slots.end);
-            let mut n = 0;
-            for j in start..end {
-                let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
-                let d2 = dx * dx + dy * dy + dz * dz;
-                d2s[n] = d2;
-                cs[n] = s.value[j];
-                n += (d2 < max_cut) as usize;
-            }
-            self.sum_weights_dispatch(acc, &d2s[..n], &cs[..n]);
-            start = end;
-        }
-    }
-
-    fn finish(&self, acc: &ExactAcc) -> [f64; 5] {
-        let g: [f64; 8] = std::array::from_fn(|k| acc.num[k] / acc.den[k]);
-        SCALE_WIDTHS.map(|(a, b)| (g[a] - g[b]).abs())
-    }
+    dispatch_query!();
 }
 
 impl ExactKernel {
@@ -689,55 +714,55 @@ impl ExactKernel {
         }
     }
 
+    avx2_query!(ExactScratch, [f64; 5]);
+
     #[inline(always)]
-    fn sum_weights_dispatch(&self, acc: &mut ExactAcc, d2s: &[f64], cs: &[f64]) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-                // SAFETY: the CPU supports the features the function is compiled for.
-                unsafe { self.sum_weights_avx2(acc, d2s, cs) };
-                return;
+    fn query_body(
+        &self,
+        scratch: &mut ExactScratch,
+        q: DVec3,
+        s: &Sources,
+        runs: &[std::ops::Range<usize>],
+    ) -> [f64; 5] {
+        // Compact the sources in range first, so the weight loop runs without branches;
+        // pad to whole lanes with entries at the largest cutoff, which weigh nothing.
+        const L: usize = 4;
+        let total: usize = runs.iter().map(|r| r.len()).sum::<usize>() + L;
+        if scratch.d2.len() < total {
+            scratch.d2.resize(total, 0.0);
+            scratch.c.resize(total, 0.0);
+        }
+        let (d2s, cs) = (&mut scratch.d2[..total], &mut scratch.c[..total]);
+        let max_cut = self.cutoff2[7];
+        let mut n = 0;
+        for run in runs {
+            for j in run.clone() {
+                let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
+                let d2 = dx * dx + dy * dy + dz * dz;
+                d2s[n] = d2;
+                cs[n] = s.value[j];
+                n += (d2 < max_cut) as usize;
             }
         }
-        self.sum_weights(acc, d2s, cs);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn sum_weights_avx2(&self, acc: &mut ExactAcc, d2s: &[f64], cs: &[f64]) {
-        self.sum_weights(acc, d2s, cs);
-    }
-
-    /// Adds the weights of `d2s` (all within the largest cutoff) and their curvatures.
-    #[inline(always)]
-    fn sum_weights(&self, acc: &mut ExactAcc, d2s: &[f64], cs: &[f64]) {
-        const L: usize = 4;
+        let padded = n.div_ceil(L) * L;
+        d2s[n..padded].fill(max_cut);
         let mut den = [[0.0f64; L]; 8];
         let mut num = [[0.0f64; L]; 8];
-        let mut d_chunks = d2s.chunks_exact(L);
-        let mut c_chunks = cs.chunks_exact(L);
-        for (d, c) in (&mut d_chunks).zip(&mut c_chunks) {
-            for l in 0..L {
-                let w = self.weights(d[l]);
+        for (d, c) in d2s[..padded].chunks_exact(L).zip(cs[..padded].chunks_exact(L)) {
+            for lane in 0..L {
+                let w = self.weights(d[lane]);
                 for k in 0..8 {
-                    let wk = if d[l] < self.cutoff2[k] { w[k] } else { 0.0 };
-                    den[k][l] += wk;
-                    num[k][l] += wk * c[l];
+                    let wk = if d[lane] < self.cutoff2[k] { w[k] } else { 0.0 };
+                    den[k][lane] += wk;
+                    num[k][lane] += wk * c[lane];
                 }
             }
         }
-        for (&d, &c) in d_chunks.remainder().iter().zip(c_chunks.remainder()) {
-            let w = self.weights(d);
-            for k in 0..8 {
-                let wk = if d < self.cutoff2[k] { w[k] } else { 0.0 };
-                den[k][0] += wk;
-                num[k][0] += wk * c;
-            }
-        }
-        for k in 0..8 {
-            acc.den[k] += den[k].iter().sum::<f64>();
-            acc.num[k] += num[k].iter().sum::<f64>();
-        }
+        // Each vertex is within range of itself, so every denominator is at least 1.
+        let g: [f64; 8] = std::array::from_fn(|k| {
+            num[k].iter().sum::<f64>() / den[k].iter().sum::<f64>()
+        });
+        SCALE_WIDTHS.map(|(a, b)| (g[a] - g[b]).abs())
     }
 
     /// Weights of the widths [`WIDTHS`] at squared distance `d2`.
@@ -765,7 +790,7 @@ impl ExactKernel {
 }
 
 /// Per-vertex |G(σᵢ) − G(2σᵢ)| for the five scales, summing over every vertex in range.
-fn exact_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64) -> Vec<[f64; 5]> {
+pub fn exact_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64) -> Vec<[f64; 5]> {
     let reach = 2.0 * WIDTHS[7] * epsilon;
     let grid = Grid::new(points, reach / 2.0);
     let ones = vec![1.0; points.len()];
@@ -784,28 +809,30 @@ struct SingleKernel {
 }
 
 impl Kernel for SingleKernel {
-    type Acc = [f64; 2];
+    type Scratch = ();
     type Out = f64;
+    dispatch_query!();
+}
 
-    fn empty(&self) -> [f64; 2] {
-        [0.0; 2]
-    }
+impl SingleKernel {
+    avx2_query!((), f64);
 
-    #[inline]
-    fn accumulate(&self, acc: &mut [f64; 2], q: DVec3, s: &Sources, slots: std::ops::Range<usize>) {
-        for j in slots {
-            let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
-            let d2 = dx * dx + dy * dy + dz * dz;
-            if d2 < self.cutoff2 {
-                let w = gaussian_within_cutoff(d2 * self.inv_two_sigma2);
-                acc[0] += w;
-                acc[1] += w * s.value[j];
+    #[inline(always)]
+    fn query_body(&self, _: &mut (), q: DVec3, s: &Sources, runs: &[std::ops::Range<usize>]) -> f64 {
+        let (mut den, mut num) = (0.0, 0.0);
+        for run in runs {
+            for j in run.clone() {
+                let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
+                let d2 = dx * dx + dy * dy + dz * dz;
+                if d2 < self.cutoff2 {
+                    let w = gaussian_within_cutoff(d2 * self.inv_two_sigma2);
+                    den += w;
+                    num += w * s.value[j];
+                }
             }
         }
-    }
-
-    fn finish(&self, acc: &[f64; 2]) -> f64 {
-        acc[1] / acc[0]
+        // The query is one of the sources, so `den` is at least 1.
+        num / den
     }
 }
 
@@ -828,98 +855,84 @@ struct GradientKernel {
     cutoff2: f64,
 }
 
-/// Σ m·w, Σ s·w and their gradients.
-type GradientAcc = [f64; 8];
+/// Compacted offsets, masses and curvature sums of the clusters in range of one query.
+#[derive(Default)]
+struct GradientScratch {
+    columns: [Vec<f64>; 5],
+}
 
 impl Kernel for GradientKernel {
-    type Acc = GradientAcc;
+    type Scratch = GradientScratch;
     /// G and ∇G.
     type Out = (f64, [f64; 3]);
-
-    fn empty(&self) -> GradientAcc {
-        [0.0; 8]
-    }
-
-    #[inline]
-    fn accumulate(&self, acc: &mut GradientAcc, q: DVec3, s: &Sources, slots: std::ops::Range<usize>) {
-        const CHUNK: usize = 128;
-        let mut buf = [[0.0f64; CHUNK]; 5];
-        let mut start = slots.start;
-        while start < slots.end {
-            let end = (start + CHUNK).min(slots.end);
-            let mut n = 0;
-            for j in start..end {
-                let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
-                let d2 = dx * dx + dy * dy + dz * dz;
-                buf[0][n] = dx;
-                buf[1][n] = dy;
-                buf[2][n] = dz;
-                buf[3][n] = s.mass[j];
-                buf[4][n] = s.value[j];
-                n += (d2 < self.cutoff2) as usize;
-            }
-            self.sum_dispatch(acc, &buf, n);
-            start = end;
-        }
-    }
-
-    fn finish(&self, acc: &GradientAcc) -> (f64, [f64; 3]) {
-        let g = acc[1] / acc[0];
-        let grad = [0, 1, 2].map(|a| (acc[5 + a] - g * acc[2 + a]) / acc[0] * self.inv_sigma2);
-        (g, grad)
-    }
+    dispatch_query!();
 }
 
 impl GradientKernel {
-    #[inline(always)]
-    fn sum_dispatch(&self, acc: &mut GradientAcc, buf: &[[f64; 128]; 5], n: usize) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-                // SAFETY: the CPU supports the features the function is compiled for.
-                unsafe { self.sum_avx2(acc, buf, n) };
-                return;
-            }
-        }
-        self.sum(acc, buf, n);
-    }
+    avx2_query!(GradientScratch, (f64, [f64; 3]));
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn sum_avx2(&self, acc: &mut GradientAcc, buf: &[[f64; 128]; 5], n: usize) {
-        self.sum(acc, buf, n);
-    }
-
-    /// Adds the first `n` compacted sources (all within the cutoff).
     #[inline(always)]
-    fn sum(&self, acc: &mut GradientAcc, buf: &[[f64; 128]; 5], n: usize) {
+    fn query_body(
+        &self,
+        scratch: &mut GradientScratch,
+        q: DVec3,
+        s: &Sources,
+        runs: &[std::ops::Range<usize>],
+    ) -> (f64, [f64; 3]) {
+        // Compact the clusters in range, padded to whole lanes with massless entries.
         const L: usize = 4;
-        let mut lanes = [[0.0f64; L]; 8];
-        let full = n / L * L;
-        let mut add = |lane: usize, j: usize| {
-            let (dx, dy, dz) = (buf[0][j], buf[1][j], buf[2][j]);
-            let w = gaussian_within_cutoff((dx * dx + dy * dy + dz * dz) * self.inv_two_sigma2);
-            let (wm, ws) = (w * buf[3][j], w * buf[4][j]);
-            lanes[0][lane] += wm;
-            lanes[1][lane] += ws;
-            lanes[2][lane] += wm * dx;
-            lanes[3][lane] += wm * dy;
-            lanes[4][lane] += wm * dz;
-            lanes[5][lane] += ws * dx;
-            lanes[6][lane] += ws * dy;
-            lanes[7][lane] += ws * dz;
-        };
-        for j in (0..full).step_by(L) {
-            for lane in 0..L {
-                add(lane, j + lane);
+        let total: usize = runs.iter().map(|r| r.len()).sum::<usize>() + L;
+        if scratch.columns[0].len() < total {
+            for c in &mut scratch.columns {
+                c.resize(total, 0.0);
             }
         }
-        for j in full..n {
-            add(0, j);
+        let [xs, ys, zs, ms, vs] = &mut scratch.columns;
+        let (xs, ys, zs, ms, vs) = (
+            &mut xs[..total],
+            &mut ys[..total],
+            &mut zs[..total],
+            &mut ms[..total],
+            &mut vs[..total],
+        );
+        let mut n = 0;
+        for run in runs {
+            for j in run.clone() {
+                let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
+                xs[n] = dx;
+                ys[n] = dy;
+                zs[n] = dz;
+                ms[n] = s.mass[j];
+                vs[n] = s.value[j];
+                n += ((dx * dx + dy * dy + dz * dz) < self.cutoff2) as usize;
+            }
         }
-        for (a, lane) in acc.iter_mut().zip(&lanes) {
-            *a += lane.iter().sum::<f64>();
+        let padded = n.div_ceil(L) * L;
+        for column in [&mut *xs, &mut *ys, &mut *zs, &mut *ms, &mut *vs] {
+            column[n..padded].fill(0.0);
         }
+        // Σ m·w, Σ s·w, Σ m·w·d (3), Σ s·w·d (3), in L lanes.
+        let mut lanes = [[0.0f64; L]; 8];
+        for j in (0..padded).step_by(L) {
+            for lane in 0..L {
+                let (dx, dy, dz) = (xs[j + lane], ys[j + lane], zs[j + lane]);
+                let w = gaussian_within_cutoff((dx * dx + dy * dy + dz * dz) * self.inv_two_sigma2);
+                let (wm, ws) = (w * ms[j + lane], w * vs[j + lane]);
+                lanes[0][lane] += wm;
+                lanes[1][lane] += ws;
+                lanes[2][lane] += wm * dx;
+                lanes[3][lane] += wm * dy;
+                lanes[4][lane] += wm * dz;
+                lanes[5][lane] += ws * dx;
+                lanes[6][lane] += ws * dy;
+                lanes[7][lane] += ws * dz;
+            }
+        }
+        let acc = lanes.map(|l| l.iter().sum::<f64>());
+        // The query is a centroid of its own cluster, so the mass sum is at least 1.
+        let g = acc[1] / acc[0];
+        let grad = [0, 1, 2].map(|a| (acc[5 + a] - g * acc[2 + a]) / acc[0] * self.inv_sigma2);
+        (g, grad)
     }
 }
 
@@ -955,13 +968,21 @@ const MIN_VERTICES_PER_CLUSTER: f64 = 1.25;
 
 /// Per-vertex |G(σᵢ) − G(2σᵢ)|, each Gaussian mean from [`smoothed_field`].
 fn fast_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64, cells_per_sigma: f64) -> Vec<[f64; 5]> {
+    // Visit vertices cell by cell of the coarsest lattice, so consecutive vertices mostly
+    // share a cluster and the cluster table stays in cache.
+    let coarsest = WIDTHS[7] * epsilon / cells_per_sigma;
+    let order = Grid::new(points, coarsest).order;
+    let sorted_points: Vec<DVec3> = order.iter().map(|&i| points[i as usize]).collect();
+    let sorted_curvature: Vec<f64> = order.iter().map(|&i| curvature[i as usize]).collect();
     let fields: Vec<Vec<f64>> = WIDTHS
         .par_iter()
-        .map(|&k| smoothed_field(points, curvature, k * epsilon, cells_per_sigma))
+        .map(|&k| smoothed_field(&sorted_points, &sorted_curvature, k * epsilon, cells_per_sigma))
         .collect();
-    (0..points.len())
-        .map(|v| SCALE_WIDTHS.map(|(a, b)| (fields[a][v] - fields[b][v]).abs()))
-        .collect()
+    let mut maps = vec![[0.0; 5]; points.len()];
+    for (slot, &i) in order.iter().enumerate() {
+        maps[i as usize] = SCALE_WIDTHS.map(|(a, b)| (fields[a][slot] - fields[b][slot]).abs());
+    }
+    maps
 }
 
 /// G(v, σ) at every point, approximately: vertices are clustered into lattice cells of
@@ -972,21 +993,28 @@ fn smoothed_field(points: &[DVec3], curvature: &[f64], sigma: f64, cells_per_sig
     let h = sigma / cells_per_sigma;
     let reach = 2.0 * sigma;
     let (lo, _) = bounds(points);
-    let mut cluster_of_key = KeyMap::default();
+    let mut cluster_of_key = KeyMap::with_capacity_and_hasher(points.len() / 8, Default::default());
     let mut vertex_cluster = Vec::with_capacity(points.len());
     let mut count: Vec<f64> = Vec::new();
     let mut sum_c: Vec<f64> = Vec::new();
     let mut sum_p: Vec<DVec3> = Vec::new();
+    let mut last = (u64::MAX, 0u32);
     for (&p, &c) in points.iter().zip(curvature) {
         let f = (p - lo) / h;
         let key = pack([f.x as u64, f.y as u64, f.z as u64]);
-        let next = count.len() as u32;
-        let id = *cluster_of_key.entry(key).or_insert(next);
-        if id == next {
-            count.push(0.0);
-            sum_c.push(0.0);
-            sum_p.push(DVec3::ZERO);
-        }
+        let id = if key == last.0 {
+            last.1
+        } else {
+            let next = count.len() as u32;
+            let id = *cluster_of_key.entry(key).or_insert(next);
+            if id == next {
+                count.push(0.0);
+                sum_c.push(0.0);
+                sum_p.push(DVec3::ZERO);
+            }
+            last = (key, id);
+            id
+        };
         count[id as usize] += 1.0;
         sum_c[id as usize] += c;
         sum_p[id as usize] += p;

@@ -484,3 +484,141 @@ impl TestSurface {
         }
     }
 }
+
+/// A plain triangle mesh built in code, for examples and scenes.
+#[derive(Debug, Clone, Default)]
+pub struct MeshData {
+    /// Vertex positions.
+    pub positions: Vec<Vec3>,
+    /// Triangle list, counter-clockwise seen from outside.
+    pub indices: Vec<u32>,
+}
+
+/// A star-shaped closed surface: the unit sphere's directions (a cube grid with `cells` per
+/// cube edge, projected) pushed out to `radius(direction)`.
+pub fn radial_shape(cells: usize, radius: impl Fn(DVec3) -> f64) -> MeshData {
+    let sphere = tessellate(
+        Surface::Sphere { radius: 1.0 },
+        4 * cells.max(2),
+        0,
+        Tessellation::Regular,
+        0,
+    );
+    MeshData {
+        positions: sphere
+            .positions
+            .iter()
+            .map(|p| {
+                let d = p.as_dvec3().normalize();
+                (d * radius(d)).as_vec3()
+            })
+            .collect(),
+        indices: sphere.indices,
+    }
+}
+
+/// A smooth bump `exp(−angle² / width²)` around unit direction `center`.
+fn bump(d: DVec3, center: DVec3, width: f64) -> f64 {
+    let angle = d.dot(center.normalize()).clamp(-1.0, 1.0).acos();
+    (-(angle * angle) / (width * width)).exp()
+}
+
+/// A head-like sculpted surface facing +z: an egg-shaped skull with a brow ridge, eye
+/// sockets, a nose, cheekbones and a chin — features worth exaggerating.
+pub fn sculpted_head(cells: usize) -> MeshData {
+    radial_shape(cells, |d| {
+        // Egg: taller than wide, narrower at the jaw.
+        let base = 1.0 / ((d.x / 0.8).powi(2) + (d.y / 1.05).powi(2) + (d.z / 0.9).powi(2)).sqrt();
+        let jaw = -0.12 * bump(d, DVec3::new(0.0, -1.0, 0.4), 0.7);
+        let brow = 0.09 * bump(d, DVec3::new(0.0, 0.28, 1.0), 0.35) * (1.0 - d.y.abs()).max(0.0);
+        let eyes = -0.11
+            * (bump(d, DVec3::new(-0.33, 0.12, 1.0), 0.16) + bump(d, DVec3::new(0.33, 0.12, 1.0), 0.16));
+        let nose = 0.22 * bump(d, DVec3::new(0.0, -0.12, 1.0), 0.12);
+        let cheeks = 0.05
+            * (bump(d, DVec3::new(-0.55, -0.2, 0.9), 0.25) + bump(d, DVec3::new(0.55, -0.2, 0.9), 0.25));
+        let chin = 0.08 * bump(d, DVec3::new(0.0, -0.85, 0.75), 0.2);
+        let ears = 0.12 * (bump(d, DVec3::new(-1.0, 0.0, -0.1), 0.15) + bump(d, DVec3::new(1.0, 0.0, -0.1), 0.15));
+        base + jaw + brow + eyes + nose + cheeks + chin + ears
+    })
+}
+
+/// A cow-like blob facing +x: a long body with four legs, a head with a snout and two horns.
+pub fn cow_blob(cells: usize) -> MeshData {
+    radial_shape(cells, |d| {
+        let body = 1.0 / ((d.x / 1.3).powi(2) + (d.y / 0.75).powi(2) + (d.z / 0.7).powi(2)).sqrt();
+        let legs: f64 = [(-0.6, -0.45), (-0.6, 0.45), (0.6, -0.45), (0.6, 0.45)]
+            .iter()
+            .map(|&(x, z)| 0.75 * bump(d, DVec3::new(x, -1.0, z), 0.16))
+            .sum();
+        let head = 0.55 * bump(d, DVec3::new(1.0, 0.35, 0.0), 0.3);
+        let snout = 0.25 * bump(d, DVec3::new(1.0, 0.2, 0.0), 0.12);
+        let horns = 0.45
+            * (bump(d, DVec3::new(0.75, 0.75, 0.3), 0.07) + bump(d, DVec3::new(0.75, 0.75, -0.3), 0.07));
+        let tail = 0.2 * bump(d, DVec3::new(-1.0, 0.3, 0.0), 0.08);
+        body + legs + head + snout + horns + tail
+    })
+}
+
+/// A tube of radius `tube` around the (p, q) torus knot, `segments` along the knot and `sides`
+/// around the tube (rotation-minimising frames, so the tube does not twist).
+pub fn torus_knot(p: u32, q: u32, tube: f64, segments: usize, sides: usize) -> MeshData {
+    let (p, q) = (p as f64, q as f64);
+    let curve = |t: f64| {
+        let r = 2.0 + (q * t).cos();
+        DVec3::new(r * (p * t).cos(), r * (p * t).sin(), -(q * t).sin()) * 0.5
+    };
+    let segments = segments.max(3);
+    let sides = sides.max(3);
+    let points: Vec<DVec3> = (0..segments).map(|i| curve(TAU * i as f64 / segments as f64)).collect();
+    let tangent = |i: usize| (points[(i + 1) % segments] - points[(i + segments - 1) % segments]).normalize();
+    // Rotation-minimising frame by double reflection, then spread the closing twist evenly.
+    let mut normals = Vec::with_capacity(segments + 1);
+    let t0 = tangent(0);
+    normals.push(t0.any_orthonormal_vector());
+    for i in 0..segments {
+        let (x0, x1) = (points[i], points[(i + 1) % segments]);
+        let (ti, tn) = (tangent(i), tangent((i + 1) % segments));
+        let v1 = x1 - x0;
+        let c1 = v1.length_squared();
+        let r = normals[i] - v1 * (2.0 / c1) * v1.dot(normals[i]);
+        let t_l = ti - v1 * (2.0 / c1) * v1.dot(ti);
+        let v2 = tn - t_l;
+        let c2 = v2.length_squared();
+        normals.push((r - v2 * (2.0 / c2.max(1e-30)) * v2.dot(r)).normalize());
+    }
+    let closing = {
+        let (n_end, n0) = (normals[segments], normals[0]);
+        let b0 = t0.cross(n0);
+        n_end.dot(b0).atan2(n_end.dot(n0))
+    };
+    let mut mesh = MeshData::default();
+    for i in 0..segments {
+        let t = tangent(i);
+        let twist = -closing * i as f64 / segments as f64;
+        let (n, b) = (normals[i], t.cross(normals[i]));
+        let (s, c) = twist.sin_cos();
+        let (n, b) = (n * c + b * s, b * c - n * s);
+        for j in 0..sides {
+            let a = TAU * j as f64 / sides as f64;
+            mesh.positions
+                .push((points[i] + (n * a.cos() + b * a.sin()) * tube).as_vec3());
+        }
+    }
+    for i in 0..segments {
+        for j in 0..sides {
+            let at = |i: usize, j: usize| ((i % segments) * sides + j % sides) as u32;
+            let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+            mesh.indices.extend_from_slice(&[a, b, c, a, c, d]);
+        }
+    }
+    // Orient outward: the first vertex's offset from its curve point is its outward normal.
+    let (a, b, c) = (mesh.indices[0], mesh.indices[1], mesh.indices[2]);
+    let pa = mesh.positions[a as usize].as_dvec3();
+    let n = (mesh.positions[b as usize].as_dvec3() - pa).cross(mesh.positions[c as usize].as_dvec3() - pa);
+    if n.dot(pa - points[0]) < 0.0 {
+        for t in mesh.indices.chunks_exact_mut(3) {
+            t.swap(1, 2);
+        }
+    }
+    mesh
+}

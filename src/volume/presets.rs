@@ -1,0 +1,491 @@
+//! Procedural tone-volume presets, one or more per style, and their export.
+//!
+//! Every preset documents its axes. Unless stated otherwise x is n·l mapped to [0, 1]
+//! (dark at 0, lit at 1) and addressing is clamp-to-edge. Tones are neutral greys
+//! (shadow, mid, lit) so that a material can tint them with its base colour; under a
+//! white highlight the lit tone is a light grey so the highlight shows on the lit side.
+//! "Ink" is near black and "paper" white. Colours are designed in linear space and
+//! stored as sRGB.
+//!
+//! [`write_presets`] writes them as `.tone` + `.png` pairs (the files in
+//! `assets/volumes/`), [`write_preset_sheets`] as contact sheets (`docs/volumes/`).
+
+use std::path::{Path, PathBuf};
+
+use bevy::math::{Vec2, Vec3, Vec4};
+use image::{Rgba, RgbaImage};
+
+use super::file::encode_png;
+use super::{ToneVolume, VolumeAddress, VolumeError, VolumeFault, VolumeFilter, srgb_to_linear};
+
+/// Texels along x and y of the 64×64×16 presets.
+const SIDE: u32 = 64;
+/// Slices of the 3D presets.
+const SLICES: u32 = 16;
+
+/// A built-in tone volume.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Preset {
+    /// Plain toon ramp (Harris 2000): 16×1×1, nearest.
+    ///
+    /// * x: n·l — shadow below 0.5, mid tone to 0.75, lit above.
+    /// * y, z: unused (one texel, clamped).
+    ToonRamp,
+    /// Saliency highlight (Byun & Jung eq. 4): 64×64×16, linear.
+    ///
+    /// * x: n·l — three tones (shadow < 0.5 ≤ mid < 0.75 ≤ lit).
+    /// * y: reflection term, 1 in the mirror direction.
+    /// * z: saliency · (r·l); slice k stands for z = k/15 (first slice z = 0, last z = 1).
+    ///   A white highlight covers `y > 1 − 0.55 z`: none where the surface is not salient
+    ///   (z = 0), growing with saliency.
+    SaliencyHighlight,
+    /// Curvature silhouette (eq. 5): 64×64×16, linear.
+    ///
+    /// * x: n·l — three tones.
+    /// * y: n·v, 0 at the silhouette.
+    /// * z: curvature · (n·v). The texture recovers curvature as κ = z / y (clamped to 1;
+    ///   texels with z > y cannot occur) and inks a silhouette band `y < 0.08 + 0.3 κ`:
+    ///   thin on flat parts, thick where the surface bends.
+    CurvatureSilhouette,
+    /// Screen tone, halftone dots: 64×64×16, linear, addressing repeat/repeat/clamp.
+    ///
+    /// * x, y: screen position within the 64-texel tile (repeats): a 45° dot lattice,
+    ///   32 dots per tile, 11.3 texels apart.
+    /// * z: tone level. Slice k has mean linear intensity k/15: slice 0 solid ink
+    ///   (z = 0, dark, dense), slice 15 empty paper (z = 1, light). Dots grow, merge, and
+    ///   leave shrinking paper holes.
+    HalftoneDots,
+    /// Screen tone, lines: 64×64×16, linear, repeat/repeat/clamp.
+    ///
+    /// * x, y: screen position within the tile: 45° lines, 16/√2 ≈ 11.3 texels apart.
+    /// * z: tone level as for [`Preset::HalftoneDots`]; lines thicken as it gets darker.
+    ToneLines,
+    /// Screen tone, cross-hatching: 64×64×16, linear, repeat/repeat/clamp.
+    ///
+    /// * x, y: screen position within the tile.
+    /// * z: tone level as for [`Preset::HalftoneDots`]. Light tones have 45° hatching
+    ///   only; darker tones add −45° then horizontal strokes (16 texels apart), each up to
+    ///   three texels wide, then all thicken to solid ink.
+    CrossHatching,
+    /// Gradation tone: 64×64×16, linear, clamp on all axes.
+    ///
+    /// * x, y: screen position over the frame (or the object's screen rectangle), *not*
+    ///   tiled: the gradient runs from light at the top (y = 0) to dark at the bottom.
+    /// * z: tone level: linear intensity `clamp(a − y, 0, 1)`, with the offset `a` chosen
+    ///   so that slice k has mean intensity k/15: slice 0 solid dark, slice 15 all light,
+    ///   the slices between a ramp sliding down the frame.
+    Gradation,
+    /// Out-focusing (eq. 7): 64×64×16, linear; RGB is a depth texture, A an alpha map.
+    ///
+    /// * x: n·l.
+    /// * y: depth D (0 near, 1 far): tones flatten toward a light fog grey with depth.
+    /// * z: (n·v)/D + D (saturating at 1). Alpha is transparent in a silhouette band
+    ///   `n·v < 0.45 D²` with a soft edge `0.02 + 0.2 D²` wide, so the band thickens and
+    ///   blurs with depth. Since z saturates once n·v ≥ D(1 − D), surfaces beyond
+    ///   D ≈ 0.68 are wholly transparent: map the far end of interest below that.
+    OutFocus,
+    /// Classic X-Toon depth (level-of-abstraction) texture: 64×64×1, linear.
+    ///
+    /// * x: n·l.
+    /// * y: depth D (0 near, 1 far): near rows have crisp three-tone bands; far rows
+    ///   widen the band edges and fade toward a light fog grey.
+    /// * z: unused.
+    XToonDepth,
+    /// Classic X-Toon backlight texture: 64×64×1, linear.
+    ///
+    /// * x: n·l.
+    /// * y: view term n·v (or |n·v|^r), 0 at the silhouette: a lit rim below y ≈ 0.2,
+    ///   which shows on the shadow side.
+    /// * z: unused.
+    XToonBacklight,
+    /// Classic X-Toon highlight texture: 64×64×1, linear.
+    ///
+    /// * x: n·l.
+    /// * y: highlight term (r·v)^s, 1 in the mirror direction: a white highlight above
+    ///   y ≈ 0.8 on top of the three tones.
+    /// * z: unused.
+    XToonHighlight,
+}
+
+impl Preset {
+    /// Every preset.
+    pub const ALL: [Preset; 11] = [
+        Preset::ToonRamp,
+        Preset::SaliencyHighlight,
+        Preset::CurvatureSilhouette,
+        Preset::HalftoneDots,
+        Preset::ToneLines,
+        Preset::CrossHatching,
+        Preset::Gradation,
+        Preset::OutFocus,
+        Preset::XToonDepth,
+        Preset::XToonBacklight,
+        Preset::XToonHighlight,
+    ];
+
+    /// File stem used in `assets/volumes/` and `docs/volumes/`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::ToonRamp => "toon_ramp",
+            Preset::SaliencyHighlight => "saliency_highlight",
+            Preset::CurvatureSilhouette => "curvature_silhouette",
+            Preset::HalftoneDots => "halftone_dots",
+            Preset::ToneLines => "tone_lines",
+            Preset::CrossHatching => "cross_hatching",
+            Preset::Gradation => "gradation",
+            Preset::OutFocus => "out_focus",
+            Preset::XToonDepth => "xtoon_depth",
+            Preset::XToonBacklight => "xtoon_backlight",
+            Preset::XToonHighlight => "xtoon_highlight",
+        }
+    }
+
+    /// The preset whose [`Preset::name`] is `name`.
+    pub fn from_name(name: &str) -> Option<Preset> {
+        Preset::ALL.into_iter().find(|p| p.name() == name)
+    }
+
+    /// Builds the volume.
+    pub fn volume(self) -> ToneVolume {
+        let built = match self {
+            Preset::ToonRamp => toon_ramp(),
+            Preset::SaliencyHighlight => {
+                ToneVolume::from_fn(SIDE, SIDE, SLICES, saliency_highlight)
+            }
+            Preset::CurvatureSilhouette => {
+                ToneVolume::from_fn(SIDE, SIDE, SLICES, curvature_silhouette)
+            }
+            Preset::HalftoneDots => Ok(screen_tone(halftone_dot_ink)),
+            Preset::ToneLines => Ok(screen_tone(line_ink)),
+            Preset::CrossHatching => Ok(screen_tone(hatching_ink)),
+            Preset::Gradation => ToneVolume::from_fn(SIDE, SIDE, SLICES, gradation),
+            Preset::OutFocus => ToneVolume::from_fn(SIDE, SIDE, SLICES, out_focus),
+            Preset::XToonDepth => xtoon_2d(|x, y| xtoon_depth_colour(x, y).extend(1.0)),
+            Preset::XToonBacklight => xtoon_2d(xtoon_backlight),
+            Preset::XToonHighlight => xtoon_2d(xtoon_highlight),
+        };
+        // Preset extents are constants within the device limit, so building cannot fail.
+        built.expect("preset extents are valid")
+    }
+}
+
+/// Linear grey of an sRGB grey level in [0, 1].
+fn grey(srgb: f32) -> f32 {
+    srgb_to_linear((srgb.clamp(0.0, 1.0) * 255.0).round() as u8)
+}
+
+fn shadow() -> Vec3 {
+    Vec3::splat(grey(0.34))
+}
+fn mid() -> Vec3 {
+    Vec3::splat(grey(0.68))
+}
+fn lit() -> Vec3 {
+    Vec3::ONE
+}
+fn ink() -> Vec3 {
+    Vec3::splat(grey(0.06))
+}
+fn fog() -> Vec3 {
+    Vec3::splat(grey(0.80))
+}
+
+fn smoothstep(edge0: f32, edge1: f32, x: f32) -> f32 {
+    let t = ((x - edge0) / (edge1 - edge0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// Three tones along n·l with band edges `softness` wide (0 = hard).
+fn three_tone(x: f32, softness: f32) -> Vec3 {
+    three_tone_up_to(x, softness, lit())
+}
+
+/// Lit tone under a white highlight, so that the highlight shows on the lit side too.
+fn lit_under_highlight() -> Vec3 {
+    Vec3::splat(grey(0.86))
+}
+
+/// [`three_tone`] with a chosen lit tone.
+fn three_tone_up_to(x: f32, softness: f32, lit_tone: Vec3) -> Vec3 {
+    let step = |edge: f32| {
+        if softness <= 0.0 {
+            f32::from(u8::from(x >= edge))
+        } else {
+            smoothstep(edge - softness * 0.5, edge + softness * 0.5, x)
+        }
+    };
+    shadow().lerp(mid(), step(0.5)).lerp(lit_tone, step(0.75))
+}
+
+fn toon_ramp() -> Result<ToneVolume, VolumeError> {
+    let ramp: Vec<[u8; 4]> = (0..16)
+        .map(|i| {
+            let x = (i as f32 + 0.5) / 16.0;
+            super::encode_linear(three_tone(x, 0.0).extend(1.0))
+        })
+        .collect();
+    Ok(ToneVolume::from_ramp(&ramp)?.with_filter(VolumeFilter::Nearest))
+}
+
+fn saliency_highlight(uvw: Vec3) -> Vec4 {
+    let base = three_tone_up_to(uvw.x, 0.0, lit_under_highlight());
+    let highlight = uvw.y > 1.0 - 0.55 * endpoint_level(uvw.z);
+    let colour = if highlight { lit() } else { base };
+    colour.extend(1.0)
+}
+
+fn curvature_silhouette(uvw: Vec3) -> Vec4 {
+    let curvature = (uvw.z / uvw.y.max(1e-6)).min(1.0);
+    let silhouette = uvw.y < 0.08 + 0.3 * curvature;
+    let colour = if silhouette {
+        ink()
+    } else {
+        three_tone(uvw.x, 0.0)
+    };
+    colour.extend(1.0)
+}
+
+fn gradation(uvw: Vec3) -> Vec4 {
+    let level = endpoint_level(uvw.z);
+    // Offset of the ramp `offset - y` chosen so that its mean over y equals the level.
+    let offset = if level <= 0.5 {
+        (2.0 * level).sqrt()
+    } else {
+        2.0 - (2.0 * (1.0 - level)).sqrt()
+    };
+    Vec3::splat((offset - uvw.y).clamp(0.0, 1.0)).extend(1.0)
+}
+
+/// Slice level for the screen tones: slice k of N holds level k / (N − 1), so the first
+/// slice is solid and the last empty.
+fn endpoint_level(texel_centre_z: f32) -> f32 {
+    let slice = (texel_centre_z * SLICES as f32 - 0.5).round();
+    slice / (SLICES - 1) as f32
+}
+
+fn out_focus(uvw: Vec3) -> Vec4 {
+    let depth = uvw.y;
+    let facing = (uvw.z - depth).max(0.0) * depth;
+    let band = 0.45 * depth * depth;
+    let softness = 0.02 + 0.2 * depth * depth;
+    let alpha = smoothstep(band, band + softness, facing);
+    xtoon_depth_colour(uvw.x, depth).extend(alpha)
+}
+
+/// X-Toon depth abstraction: crisp tones near, soft and faded toward fog far away.
+fn xtoon_depth_colour(x: f32, depth: f32) -> Vec3 {
+    let softness = 0.02 + 0.45 * depth;
+    three_tone(x, softness).lerp(fog(), 0.75 * depth)
+}
+
+fn xtoon_backlight(x: f32, y: f32) -> Vec4 {
+    let rim = 1.0 - smoothstep(0.17, 0.23, y);
+    three_tone(x, 0.0).lerp(lit(), rim).extend(1.0)
+}
+
+fn xtoon_highlight(x: f32, y: f32) -> Vec4 {
+    let colour = if y > 0.8 {
+        lit()
+    } else {
+        three_tone_up_to(x, 0.0, lit_under_highlight())
+    };
+    colour.extend(1.0)
+}
+
+/// A classic 2D X-Toon texture (x = n·l across, y down), one slice deep.
+fn xtoon_2d(colour: impl Fn(f32, f32) -> Vec4) -> Result<ToneVolume, VolumeError> {
+    let texture = ToneVolume::from_fn(SIDE, SIDE, 1, |uvw| colour(uvw.x, uvw.y))?;
+    let slice = texture
+        .slice(0)
+        .ok_or(VolumeError::Build(VolumeFault::ZeroSize {
+            width: SIDE,
+            height: SIDE,
+            depth: 0,
+        }))?;
+    ToneVolume::from_xtoon(&slice, 1)
+}
+
+/// Cells of the screen-tone patterns per tile side: one cell is 16 texels.
+const CELLS: f32 = 4.0;
+/// Texels per cell.
+const CELL_TEXELS: f32 = SIDE as f32 / CELLS;
+
+/// Anti-aliased ink coverage of a texel whose centre is `distance` texels from the
+/// pattern's spine, for a stroke of half-width `radius` texels (a one-texel ramp).
+fn coverage(distance: f32, radius: f32) -> f32 {
+    (radius - distance + 0.5).clamp(0.0, 1.0)
+}
+
+/// Half-width growing with `amount` from -0.5 (no texel inked, even on the spine) to
+/// `max_distance + 0.5` (every texel fully inked).
+fn full_radius(amount: f32, max_distance: f32) -> f32 {
+    amount * (max_distance + 1.0) - 0.5
+}
+
+/// Distance to the nearest integer of `s`.
+fn to_nearest_integer(s: f32) -> f32 {
+    let f = s.rem_euclid(1.0);
+    f.min(1.0 - f)
+}
+
+/// A 45° dot lattice: a dot at each cell corner and centre (two per 16-texel cell).
+fn halftone_dot_ink(u: f32, v: f32, amount: f32) -> f32 {
+    let (s, t) = ((u * CELLS).rem_euclid(1.0), (v * CELLS).rem_euclid(1.0));
+    let corner = Vec2::new(s.min(1.0 - s), t.min(1.0 - t)).length();
+    let centre = Vec2::new(s - 0.5, t - 0.5).length();
+    // The farthest a point gets from any dot is half a cell (edge midpoints).
+    let max_distance = 0.5 * CELL_TEXELS;
+    coverage(
+        corner.min(centre) * CELL_TEXELS,
+        full_radius(amount, max_distance),
+    )
+}
+
+/// Lines along x + y = constant, 16/√2 texels apart.
+fn diagonal_distance(u: f32, v: f32, sign: f32) -> f32 {
+    to_nearest_integer((u + sign * v) * CELLS) * CELL_TEXELS / std::f32::consts::SQRT_2
+}
+
+fn line_ink(u: f32, v: f32, amount: f32) -> f32 {
+    let max_distance = 0.5 * CELL_TEXELS / std::f32::consts::SQRT_2;
+    coverage(
+        diagonal_distance(u, v, 1.0),
+        full_radius(amount, max_distance),
+    )
+}
+
+/// Three stroke families that start one after another as `amount` grows (45°, then −45°,
+/// then horizontal), each reaching a 3-texel-wide stroke, then all thickening to solid.
+fn hatching_ink(u: f32, v: f32, amount: f32) -> f32 {
+    let ramp = |a: f32, b: f32| ((amount - a) / (b - a)).clamp(0.0, 1.0);
+    let radius = |start: f32, end: f32, fill_from: f32, max_distance: f32| {
+        -0.5 + 2.0 * ramp(start, end) + (max_distance - 1.0) * ramp(fill_from, 1.0)
+    };
+    let diagonal_max = 0.5 * CELL_TEXELS / std::f32::consts::SQRT_2;
+    let horizontal_max = 0.5 * CELL_TEXELS;
+    let first = coverage(
+        diagonal_distance(u, v, 1.0),
+        radius(0.0, 0.35, 0.75, diagonal_max),
+    );
+    let second = coverage(
+        diagonal_distance(u, v, -1.0),
+        radius(0.3, 0.6, 0.75, diagonal_max),
+    );
+    let third = coverage(
+        to_nearest_integer(v * CELLS) * CELL_TEXELS,
+        radius(0.55, 0.85, 0.8, horizontal_max),
+    );
+    first.max(second).max(third)
+}
+
+/// A screen-tone volume from an anti-aliased ink pattern `ink(u, v, amount)` in [0, 1]
+/// whose coverage grows continuously with `amount` from none (0) to solid (1). Slice k is
+/// calibrated by bisection on `amount` so that its mean linear intensity is k / (SLICES − 1).
+fn screen_tone(ink: impl Fn(f32, f32, f32) -> f32) -> ToneVolume {
+    let centre = |i: u32| (i as f32 + 0.5) / SIDE as f32;
+    let slice_ink = |amount: f32| -> Vec<f32> {
+        (0..SIDE * SIDE)
+            .map(|i| ink(centre(i % SIDE), centre(i / SIDE), amount))
+            .collect()
+    };
+    let mean = |values: &[f32]| values.iter().sum::<f32>() / values.len() as f32;
+
+    let mut texels = Vec::with_capacity((SIDE * SIDE * SLICES) as usize);
+    for slice in 0..SLICES {
+        let target_ink = 1.0 - slice as f32 / (SLICES - 1) as f32;
+        let (mut low, mut high) = (0.0f32, 1.0f32);
+        for _ in 0..32 {
+            let middle = 0.5 * (low + high);
+            if mean(&slice_ink(middle)) < target_ink {
+                low = middle;
+            } else {
+                high = middle;
+            }
+        }
+        let amount = match slice {
+            0 => 1.0,
+            s if s == SLICES - 1 => 0.0,
+            _ => 0.5 * (low + high),
+        };
+        texels.extend(
+            slice_ink(amount)
+                .into_iter()
+                .map(|ink| super::encode_linear(Vec3::splat(1.0 - ink).extend(1.0))),
+        );
+    }
+    ToneVolume::new(SIDE, SIDE, SLICES, texels)
+        .expect("screen-tone extents are valid")
+        .with_address([
+            VolumeAddress::Repeat,
+            VolumeAddress::Repeat,
+            VolumeAddress::Clamp,
+        ])
+}
+
+/// Writes every preset into `dir` (created if missing) as `name.tone` + `name.png`, the
+/// layout [`ToneVolume::load`] and the asset loader read. Returns the written paths.
+pub fn write_presets(dir: &Path) -> Result<Vec<PathBuf>, VolumeError> {
+    std::fs::create_dir_all(dir).map_err(|e| VolumeFault::Io(e).at(dir))?;
+    let mut written = Vec::new();
+    for preset in Preset::ALL {
+        let descriptor = dir.join(format!("{}.tone", preset.name()));
+        written.extend(preset.volume().save(&descriptor)?);
+    }
+    Ok(written)
+}
+
+/// Cell size, in pixels, of one slice in a contact sheet.
+const SHEET_CELL: u32 = 128;
+/// Gap between cells.
+const SHEET_GAP: u32 = 8;
+/// Cells per contact-sheet row.
+const SHEET_COLUMNS: u32 = 8;
+
+/// A contact sheet of `volume`: its slices left to right, top to bottom (z = 0 first), each
+/// scaled to a 128-pixel cell with nearest sampling (x across, y down), alpha shown over a
+/// checkerboard, on a mid-grey background.
+pub fn contact_sheet(volume: &ToneVolume) -> RgbaImage {
+    let depth = volume.depth();
+    let columns = depth.min(SHEET_COLUMNS);
+    let rows = depth.div_ceil(SHEET_COLUMNS);
+    let width = columns * SHEET_CELL + (columns + 1) * SHEET_GAP;
+    let height = rows * SHEET_CELL + (rows + 1) * SHEET_GAP;
+    let mut sheet = RgbaImage::from_pixel(width, height, Rgba([96, 96, 96, 255]));
+    for z in 0..depth {
+        let left = SHEET_GAP + (z % SHEET_COLUMNS) * (SHEET_CELL + SHEET_GAP);
+        let top = SHEET_GAP + (z / SHEET_COLUMNS) * (SHEET_CELL + SHEET_GAP);
+        for py in 0..SHEET_CELL {
+            for px in 0..SHEET_CELL {
+                let x = px * volume.width() / SHEET_CELL;
+                let y = py * volume.height() / SHEET_CELL;
+                let texel = volume.texel(x, y, z).unwrap_or([0, 0, 0, 0]);
+                let colour = super::decode_texel(texel);
+                let checker = if ((px / 8) + (py / 8)) % 2 == 0 {
+                    0.8
+                } else {
+                    0.5
+                };
+                let over = colour
+                    .truncate()
+                    .lerp(Vec3::splat(checker), 1.0 - colour.w)
+                    .extend(1.0);
+                sheet.put_pixel(left + px, top + py, Rgba(super::encode_linear(over)));
+            }
+        }
+    }
+    sheet
+}
+
+/// Writes a contact sheet `name.png` of every preset into `dir` (created if missing), for
+/// `docs/volumes/`. Returns the written paths.
+pub fn write_preset_sheets(dir: &Path) -> Result<Vec<PathBuf>, VolumeError> {
+    std::fs::create_dir_all(dir).map_err(|e| VolumeFault::Io(e).at(dir))?;
+    let mut written = Vec::new();
+    for preset in Preset::ALL {
+        let path = dir.join(format!("{}.png", preset.name()));
+        let bytes = encode_png(&contact_sheet(&preset.volume())).map_err(|f| f.at(&path))?;
+        std::fs::write(&path, bytes).map_err(|e| VolumeFault::Io(e).at(&path))?;
+        written.push(path);
+    }
+    Ok(written)
+}
