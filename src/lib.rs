@@ -6,5 +6,7 @@
 
 pub mod geometry;
 pub mod io;
+pub mod material;
+pub mod render_capture;
 pub mod report;
 pub mod volume;

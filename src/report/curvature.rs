@@ -50,10 +50,10 @@ pub const SURFACES: [Surface; 4] = [
 /// Relative RMS error of `estimate` against `surface.mean`, skipping open-boundary vertices.
 pub fn mean_curvature_error(surface: &TestSurface, estimate: &[f32]) -> f64 {
     let (mut err, mut norm) = (0.0f64, 0.0f64);
-    for i in 0..estimate.len() {
-        if !surface.boundary[i] {
-            err += (estimate[i] as f64 - surface.mean[i] as f64).powi(2);
-            norm += (surface.mean[i] as f64).powi(2);
+    for ((e, exact), boundary) in estimate.iter().zip(&surface.mean).zip(&surface.boundary) {
+        if !boundary {
+            err += (*e as f64 - *exact as f64).powi(2);
+            norm += (*exact as f64).powi(2);
         }
     }
     (err / norm.max(f64::MIN_POSITIVE)).sqrt()
