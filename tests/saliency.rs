@@ -59,7 +59,10 @@ fn brute_force(mesh: &SurfaceMesh, curvature: &[f32], options: &SaliencyOptions)
             s[v] = (gaussian_mean(v, sigma) - gaussian_mean(v, 2.0 * sigma)).abs();
         }
         let lo = active.iter().map(|&v| s[v]).fold(f64::INFINITY, f64::min);
-        let hi = active.iter().map(|&v| s[v]).fold(f64::NEG_INFINITY, f64::max);
+        let hi = active
+            .iter()
+            .map(|&v| s[v])
+            .fold(f64::NEG_INFINITY, f64::max);
         // A map whose range is below the f32 rounding of the curvature is flat.
         if hi - lo <= 1e-6 * max_abs_c {
             continue;
@@ -74,7 +77,13 @@ fn brute_force(mesh: &SurfaceMesh, curvature: &[f32], options: &SaliencyOptions)
         let maxima: Vec<f64> = active
             .iter()
             // Neighbours within 1e-9 count as ties (equal up to rounding).
-            .filter(|&&v| v != global && mesh.neighbors(v).iter().all(|&w| s[w as usize] <= s[v] + 1e-9))
+            .filter(|&&v| {
+                v != global
+                    && mesh
+                        .neighbors(v)
+                        .iter()
+                        .all(|&w| s[w as usize] <= s[v] + 1e-9)
+            })
             .map(|&v| s[v])
             .collect();
         let mean = if maxima.is_empty() {
@@ -87,8 +96,14 @@ fn brute_force(mesh: &SurfaceMesh, curvature: &[f32], options: &SaliencyOptions)
             total[v] += (1.0 - mean).powi(2) * s[v];
         }
     }
-    let lo = active.iter().map(|&v| total[v]).fold(f64::INFINITY, f64::min);
-    let hi = active.iter().map(|&v| total[v]).fold(f64::NEG_INFINITY, f64::max);
+    let lo = active
+        .iter()
+        .map(|&v| total[v])
+        .fold(f64::INFINITY, f64::min);
+    let hi = active
+        .iter()
+        .map(|&v| total[v])
+        .fold(f64::NEG_INFINITY, f64::max);
     let mut saliency = vec![0.0; n];
     if hi > lo {
         for &v in &active {
@@ -168,13 +183,19 @@ fn top_iou(a: &[f32], b: &[f32], fraction: f64) -> f64 {
 /// A sphere with random smooth bumps and dents of several sizes (mean curvature of both
 /// signs, no symmetry), displaced along the radius so seams stay welded.
 fn bumpy_sphere(columns: usize, tessellation: Tessellation, seed: u64) -> TestSurface {
-    let mut s = tessellate(Surface::Sphere { radius: 1.0 }, columns, columns / 2, tessellation, seed);
+    let mut s = tessellate(
+        Surface::Sphere { radius: 1.0 },
+        columns,
+        columns / 2,
+        tessellation,
+        seed,
+    );
     let mut rng = bevy_xtoon::geometry::shapes::SplitMix64::new(seed ^ 0x5a11_e4c7);
     let bumps: Vec<(DVec3, f64, f64)> = (0..24)
         .map(|_| {
             let d = DVec3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
             let width = 0.08 + 0.3 * rng.uniform();
-            let height = 0.12 * (rng.uniform() - 0.35) * width.sqrt();
+            let height = 0.25 * (rng.uniform() - 0.35) * width.sqrt();
             (d, width, height)
         })
         .collect();
@@ -219,19 +240,33 @@ fn load(path: &Path) -> (Vec<Vec3>, Vec<u32>) {
 
 fn assert_unit_range(values: &[f32], what: &str) {
     for (i, v) in values.iter().enumerate() {
-        assert!(v.is_finite() && (0.0..=1.0).contains(v), "{what}: vertex {i} has {v}");
+        assert!(
+            v.is_finite() && (0.0..=1.0).contains(v),
+            "{what}: vertex {i} has {v}"
+        );
     }
 }
 
 // ---------------------------------------------------------------------------------------
 // Exact mode is the definition
 
-fn assert_matches_brute_force(mesh: &SurfaceMesh, curvature: &[f32], options: &SaliencyOptions, what: &str) -> Reference {
+fn assert_matches_brute_force(
+    mesh: &SurfaceMesh,
+    curvature: &[f32],
+    options: &SaliencyOptions,
+    what: &str,
+) -> Reference {
     let reference = brute_force(mesh, curvature, options);
     let fast_path = mesh_saliency(mesh, curvature, options).expect("valid input");
     let diff = max_abs_difference(&fast_path, &reference.saliency);
-    println!("{what}: max |exact - brute force| = {diff:.2e}, local maxima per scale {:?}", reference.local_maxima);
-    assert!(diff <= 1e-5, "{what}: exact differs from the brute force by {diff}");
+    println!(
+        "{what}: max |exact - brute force| = {diff:.2e}, local maxima per scale {:?}",
+        reference.local_maxima
+    );
+    assert!(
+        diff <= 1e-5,
+        "{what}: exact differs from the brute force by {diff}"
+    );
     reference
 }
 
@@ -241,7 +276,11 @@ fn exact_equals_brute_force_on_small_meshes() {
     let c = default_curvature(&bumpy);
     let r = assert_matches_brute_force(&bumpy, &c, &exact(), "bumpy sphere");
     // The weights are really exercised: every scale has competing local maxima.
-    assert!(r.local_maxima.iter().all(|m| m.is_some_and(|m| m > 1)), "{:?}", r.local_maxima);
+    assert!(
+        r.local_maxima.iter().all(|m| m.is_some_and(|m| m > 1)),
+        "{:?}",
+        r.local_maxima
+    );
 
     // Larger neighbourhoods (ε = 1 % of the diagonal), unsigned curvature, the
     // axis-aligned box.
@@ -254,26 +293,51 @@ fn exact_equals_brute_force_on_small_meshes() {
     assert_matches_brute_force(&bumpy, &c, &wide, "bumpy sphere, wide, |H|");
 
     let torus = mesh_of(&tessellate(
-        Surface::Torus { major: 1.0, minor: 0.4 },
+        Surface::Torus {
+            major: 1.0,
+            minor: 0.4,
+        },
         96,
         40,
         Tessellation::RandomDiagonals,
         3,
     ));
     let c = default_curvature(&torus);
-    assert_matches_brute_force(&torus, &c, &SaliencyOptions { epsilon: 0.006, ..exact() }, "torus");
+    assert_matches_brute_force(
+        &torus,
+        &c,
+        &SaliencyOptions {
+            epsilon: 0.006,
+            ..exact()
+        },
+        "torus",
+    );
 
     // An arbitrary field on an ellipsoid: the definition does not care where C comes from.
     let ellipsoid = mesh_of(&tessellate(
-        Surface::Ellipsoid { a: 1.0, b: 0.7, c: 0.45 },
+        Surface::Ellipsoid {
+            a: 1.0,
+            b: 0.7,
+            c: 0.45,
+        },
         64,
         32,
         Tessellation::Jittered { amount: 0.4 },
         5,
     ));
     let mut rng = bevy_xtoon::geometry::shapes::SplitMix64::new(11);
-    let noise: Vec<f32> = (0..ellipsoid.vertex_count()).map(|_| rng.normal() as f32).collect();
-    assert_matches_brute_force(&ellipsoid, &noise, &SaliencyOptions { epsilon: 0.008, ..exact() }, "ellipsoid, noise");
+    let noise: Vec<f32> = (0..ellipsoid.vertex_count())
+        .map(|_| rng.normal() as f32)
+        .collect();
+    assert_matches_brute_force(
+        &ellipsoid,
+        &noise,
+        &SaliencyOptions {
+            epsilon: 0.008,
+            ..exact()
+        },
+        "ellipsoid, noise",
+    );
 
     if let Some(dir) = shared_meshes() {
         let (positions, indices) = load(&dir.join("spot_triangulated.obj"));
@@ -307,7 +371,11 @@ fn exact_equals_brute_force_with_a_single_local_maximum() {
         ..exact()
     };
     let r = assert_matches_brute_force(&mesh, &c, &options, "wheel");
-    assert_eq!(r.local_maxima, [Some(0); 5], "the test needs one local maximum per scale");
+    assert_eq!(
+        r.local_maxima,
+        [Some(0); 5],
+        "the test needs one local maximum per scale"
+    );
     let s = mesh_saliency(&mesh, &c, &options).expect("valid input");
     assert_eq!(s[0], 1.0, "the apex is the most salient vertex");
 }
@@ -320,7 +388,10 @@ fn assert_fast_agrees(mesh: &SurfaceMesh, what: &str) {
     let exact = mesh_saliency(mesh, &c, &exact()).expect("valid input");
     let fast = mesh_saliency(mesh, &c, &SaliencyOptions::fast()).expect("valid input");
     let (rho, iou) = (spearman(&exact, &fast), top_iou(&exact, &fast, 0.1));
-    println!("{what} ({} vertices): Spearman {rho:.4}, top-10% IoU {iou:.4}", mesh.vertex_count());
+    println!(
+        "{what} ({} vertices): Spearman {rho:.4}, top-10% IoU {iou:.4}",
+        mesh.vertex_count()
+    );
     assert!(rho >= 0.97, "{what}: Spearman {rho}");
     assert!(iou >= 0.85, "{what}: top-10% IoU {iou}");
 }
@@ -328,7 +399,12 @@ fn assert_fast_agrees(mesh: &SurfaceMesh, what: &str) {
 #[test]
 fn fast_agrees_with_exact_on_shared_meshes() {
     let Some(dir) = shared_meshes() else { return };
-    for name in ["spot_triangulated.obj", "dancing_girl.obj", "nefertiti_lowres.obj", "koala.obj"] {
+    for name in [
+        "spot_triangulated.obj",
+        "dancing_girl.obj",
+        "nefertiti_lowres.obj",
+        "koala.obj",
+    ] {
         let (positions, indices) = load(&dir.join(name));
         let mesh = SurfaceMesh::new(&positions, &indices).expect(name);
         assert_fast_agrees(&mesh, name);
@@ -337,15 +413,27 @@ fn fast_agrees_with_exact_on_shared_meshes() {
 
 #[test]
 fn fast_agrees_with_exact_on_analytic_meshes() {
-    // Dense enough (about 1.5 vertices per ε²) that fast mode clusters at every width.
-    assert_fast_agrees(&mesh_of(&bumpy_sphere(640, Tessellation::Regular, 1)), "bumpy sphere");
+    // Dense (over a vertex per ε²), so fast mode clusters rather than sums exactly at
+    // nearly every width.
     assert_fast_agrees(
-        &mesh_of(&bumpy_sphere(560, Tessellation::Jittered { amount: 0.6 }, 2)),
+        &mesh_of(&bumpy_sphere(640, Tessellation::Regular, 1)),
+        "bumpy sphere",
+    );
+    assert_fast_agrees(
+        &mesh_of(&bumpy_sphere(
+            560,
+            Tessellation::Jittered { amount: 0.6 },
+            2,
+        )),
         "bumpy sphere, jittered",
     );
     assert_fast_agrees(
         &mesh_of(&tessellate(
-            Surface::Ellipsoid { a: 1.0, b: 0.6, c: 0.35 },
+            Surface::Ellipsoid {
+                a: 1.0,
+                b: 0.6,
+                c: 0.35,
+            },
             600,
             300,
             Tessellation::RandomDiagonals,
@@ -355,8 +443,17 @@ fn fast_agrees_with_exact_on_analytic_meshes() {
     );
     assert_fast_agrees(
         &mesh_of(
-            &tessellate(Surface::Torus { major: 1.0, minor: 0.45 }, 720, 300, Tessellation::Regular, 0)
-                .with_normal_noise(0.002, 9),
+            &tessellate(
+                Surface::Torus {
+                    major: 1.0,
+                    minor: 0.45,
+                },
+                720,
+                300,
+                Tessellation::Regular,
+                0,
+            )
+            .with_normal_noise(0.002, 9),
         ),
         "noisy torus",
     );
@@ -371,51 +468,93 @@ fn per_vertex(positions: &[Vec3], indices: &[u32], options: &SaliencyOptions) ->
 }
 
 fn max_difference(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
 }
 
 #[test]
 fn rigid_motion_and_uniform_scale_leave_saliency_unchanged() {
     let s = bumpy_sphere(160, Tessellation::Jittered { amount: 0.5 }, 3);
     let rotation = Quat::from_euler(glam::EulerRot::XYZ, 0.7, -1.3, 2.2);
-    let moved: Vec<Vec3> = s.positions.iter().map(|p| rotation * *p + Vec3::new(4.0, -9.0, 2.5)).collect();
-    for (options, tolerance, what) in [(exact(), 2e-3, "exact"), (SaliencyOptions::fast(), 2e-2, "fast")] {
+    let moved: Vec<Vec3> = s
+        .positions
+        .iter()
+        .map(|p| rotation * *p + Vec3::new(4.0, -9.0, 2.5))
+        .collect();
+    // Rounding of the moved f32 positions perturbs the curvature slightly, which can tip
+    // a near-tied vertex in or out of the local-maximum count: allow 0.2 % of the range.
+    // Fast mode lays its lattice in the principal frame, so it is as invariant as exact.
+    for (options, tolerance, what) in [
+        (exact(), 2e-3, "exact"),
+        (SaliencyOptions::fast(), 2e-3, "fast"),
+    ] {
         let base = per_vertex(&s.positions, &s.indices, &options);
         let turned = per_vertex(&moved, &s.indices, &options);
         let d = max_difference(&base, &turned);
         println!("{what}: rigid motion changes saliency by at most {d:.2e}");
-        assert!(d <= tolerance, "{what}: rigid motion changed saliency by {d}");
+        assert!(
+            d <= tolerance,
+            "{what}: rigid motion changed saliency by {d}"
+        );
         assert!(spearman(&base, &turned) >= 0.999, "{what}");
         for scale in [1e-6f32, 1e-3, 40.0, 1e12] {
             let scaled: Vec<Vec3> = s.positions.iter().map(|p| *p * scale).collect();
             let d = max_difference(&base, &per_vertex(&scaled, &s.indices, &options));
             println!("{what}: scale {scale:e} changes saliency by at most {d:.2e}");
-            assert!(d <= tolerance, "{what}: scale {scale} changed saliency by {d}");
+            assert!(
+                d <= tolerance,
+                "{what}: scale {scale} changed saliency by {d}"
+            );
         }
     }
 }
 
 #[test]
 fn principal_box_turns_with_the_model() {
-    let s = tessellate(Surface::Ellipsoid { a: 1.0, b: 0.6, c: 0.35 }, 64, 32, Tessellation::Regular, 0);
-    let mesh = mesh_of(&s);
-    let principal = saliency_epsilon(&mesh, &exact());
     let axis_aligned = SaliencyOptions {
         bounding_box: SaliencyBoundingBox::AxisAligned,
         ..exact()
     };
-    // Posed along its principal axes, the two boxes are the same box.
+    // Posed along its principal axes, the principal box is the axis-aligned box.
+    let ellipsoid = tessellate(
+        Surface::Ellipsoid {
+            a: 1.0,
+            b: 0.6,
+            c: 0.35,
+        },
+        64,
+        32,
+        Tessellation::Regular,
+        0,
+    );
+    let mesh = mesh_of(&ellipsoid);
     assert_eq!(saliency_epsilon(&mesh, &axis_aligned), 0.003);
+    let principal = saliency_epsilon(&mesh, &exact());
     assert!((principal - 0.003).abs() < 1e-9, "{principal}");
-    // Turned, the axis-aligned box grows but ε, in the model's own units, does not move.
+    // Turned, a torus's axis-aligned box grows, but ε in the model's own units stays put.
+    let torus = tessellate(
+        Surface::Torus {
+            major: 1.0,
+            minor: 0.35,
+        },
+        96,
+        32,
+        Tessellation::Regular,
+        0,
+    );
     let rotation = Quat::from_euler(glam::EulerRot::XYZ, 0.5, 0.9, -0.4);
-    let turned: Vec<Vec3> = s.positions.iter().map(|p| rotation * *p).collect();
-    let turned = SurfaceMesh::new(&turned, &s.indices).expect("valid mesh");
+    let turned: Vec<Vec3> = torus.positions.iter().map(|p| rotation * *p).collect();
+    let (before, after) = (
+        mesh_of(&torus),
+        SurfaceMesh::new(&turned, &torus.indices).expect("valid mesh"),
+    );
     let in_model_units = |m: &SurfaceMesh, o: &SaliencyOptions| saliency_epsilon(m, o) * m.scale();
-    let (before, after) = (in_model_units(&mesh, &exact()), in_model_units(&turned, &exact()));
-    assert!((after / before - 1.0).abs() < 1e-5, "{before} vs {after}");
-    let (before, after) = (in_model_units(&mesh, &axis_aligned), in_model_units(&turned, &axis_aligned));
-    assert!(after / before > 1.05, "the axis-aligned box should grow: {before} vs {after}");
+    let ratio = in_model_units(&after, &exact()) / in_model_units(&before, &exact());
+    assert!((ratio - 1.0).abs() < 1e-4, "principal ε changed by {ratio}");
+    let ratio = in_model_units(&after, &axis_aligned) / in_model_units(&before, &axis_aligned);
+    assert!(ratio > 1.02, "the axis-aligned box should grow: {ratio}");
 }
 
 #[test]
@@ -428,13 +567,21 @@ fn triangle_soup_and_welded_input_give_identical_results() {
         let from_soup = per_vertex(&soup.positions, &soup.indices, &options);
         let expected: Vec<f32> = s.indices.iter().map(|&i| welded[i as usize]).collect();
         let d = max_difference(&from_soup, &expected);
-        assert!(d <= 1e-6, "{:?}: soup differs from welded by {d}", options.mode);
+        assert!(
+            d <= 1e-6,
+            "{:?}: soup differs from welded by {d}",
+            options.mode
+        );
     }
     if let Some(dir) = shared_meshes() {
         // fox.obj is stored as a soup; rebuild it indexed and compare.
         let (positions, indices) = load(&dir.join("fox.obj"));
         let mesh = SurfaceMesh::new(&positions, &indices).expect("fox");
-        let welded_positions: Vec<Vec3> = mesh.normalized_positions().iter().map(|p| p.as_vec3()).collect();
+        let welded_positions: Vec<Vec3> = mesh
+            .normalized_positions()
+            .iter()
+            .map(|p| p.as_vec3())
+            .collect();
         let welded_indices: Vec<u32> = mesh.faces().iter().flatten().copied().collect();
         let soup_result = per_vertex(&positions, &indices, &exact());
         let welded = per_vertex(&welded_positions, &welded_indices, &exact());
@@ -456,7 +603,11 @@ fn every_shared_mesh_gives_finite_saliency_in_unit_range() {
         .filter(|p| bevy_xtoon::io::MeshFormat::from_path(p).is_some())
         .collect();
     files.sort();
-    assert!(files.len() >= 12, "expected the 12 shared meshes, found {}", files.len());
+    assert!(
+        files.len() >= 12,
+        "expected the 12 shared meshes, found {}",
+        files.len()
+    );
     for path in files {
         let (positions, indices) = load(&path);
         let mesh = SurfaceMesh::new(&positions, &indices).expect("usable mesh");
@@ -464,7 +615,12 @@ fn every_shared_mesh_gives_finite_saliency_in_unit_range() {
             let s = mesh.saliency(&options).expect("valid options");
             assert_unit_range(&s, &path.display().to_string());
             // Real shapes have structure: the result is not flat.
-            assert_eq!(s.iter().fold(0.0f32, |m, &v| m.max(v)), 1.0, "{}", path.display());
+            assert_eq!(
+                s.iter().fold(0.0f32, |m, &v| m.max(v)),
+                1.0,
+                "{}",
+                path.display()
+            );
         }
     }
 }
@@ -472,7 +628,13 @@ fn every_shared_mesh_gives_finite_saliency_in_unit_range() {
 /// A sphere with zero-area and repeated-vertex triangles, duplicated and flipped faces, a
 /// non-manifold fin, a sliver, a fold, isolated vertices and a hole.
 fn hostile_sphere() -> (Vec<Vec3>, Vec<u32>) {
-    let s = tessellate(Surface::Sphere { radius: 1.0 }, 96, 48, Tessellation::Regular, 0);
+    let s = tessellate(
+        Surface::Sphere { radius: 1.0 },
+        96,
+        48,
+        Tessellation::Regular,
+        0,
+    );
     let (mut positions, mut indices) = (s.positions.clone(), s.indices.clone());
     let n = positions.len() as u32;
     indices.extend_from_slice(&[0, 0, 1, 2, 2, 2, 3, 4, 3]);
@@ -516,14 +678,29 @@ fn hostile_meshes_give_finite_saliency_in_unit_range() {
 
     // A single triangle, a flat patch and a sphere: no structure, so all zeros.
     let triangle = SurfaceMesh::new(&[Vec3::ZERO, Vec3::X, Vec3::Y], &[0, 1, 2]).expect("triangle");
-    let flat = tessellate(Surface::Cylinder { radius: 1.0, length: 1.0 }, 64, 8, Tessellation::Regular, 0);
+    let flat = tessellate(
+        Surface::Cylinder {
+            radius: 1.0,
+            length: 1.0,
+        },
+        64,
+        8,
+        Tessellation::Regular,
+        0,
+    );
     let flat = mesh_of(&flat);
     for options in [exact(), SaliencyOptions::fast()] {
         assert_eq!(triangle.saliency(&options).expect("valid"), vec![0.0; 3]);
         let zeros = vec![0.0f32; flat.vertex_count()];
-        assert_eq!(mesh_saliency(&flat, &zeros, &options).expect("valid"), zeros);
+        assert_eq!(
+            mesh_saliency(&flat, &zeros, &options).expect("valid"),
+            zeros
+        );
         let constant = vec![2.5f32; flat.vertex_count()];
-        assert_eq!(mesh_saliency(&flat, &constant, &options).expect("valid"), zeros);
+        assert_eq!(
+            mesh_saliency(&flat, &constant, &options).expect("valid"),
+            zeros
+        );
     }
 
     // Non-finite and extreme curvature values.
@@ -537,6 +714,19 @@ fn hostile_meshes_give_finite_saliency_in_unit_range() {
     for options in [exact(), SaliencyOptions::fast()] {
         let s = mesh_saliency(&mesh, &c, &options).expect("valid input");
         assert_unit_range(&s, "extreme curvature");
+    }
+    // The extremes of the accepted parameters.
+    let c = default_curvature(&mesh);
+    for (epsilon, cells_per_sigma) in [(1e-5, 16.0), (1e-5, 1.0), (0.05, 1.0), (0.05, 16.0)] {
+        for mode in [SaliencyMode::Exact, SaliencyMode::Fast { cells_per_sigma }] {
+            let options = SaliencyOptions {
+                epsilon,
+                mode,
+                ..exact()
+            };
+            let s = mesh_saliency(&mesh, &c, &options).expect("valid input");
+            assert_unit_range(&s, &format!("epsilon {epsilon}, {mode:?}"));
+        }
     }
 }
 
@@ -559,16 +749,22 @@ fn invalid_input_gives_typed_errors() {
         ));
     }
     for cells_per_sigma in [0.0, 0.5, 17.0, f64::NAN] {
-        let options = SaliencyOptions {
-            mode: SaliencyMode::Fast { cells_per_sigma },
-            ..exact()
-        };
-        assert!(matches!(
-            mesh_saliency(&mesh, &c, &options),
-            Err(SaliencyError::InvalidCellsPerSigma(_))
-        ));
+        for mode in [
+            SaliencyMode::Fast { cells_per_sigma },
+            SaliencyMode::Auto { cells_per_sigma },
+        ] {
+            let options = SaliencyOptions { mode, ..exact() };
+            assert!(matches!(
+                mesh_saliency(&mesh, &c, &options),
+                Err(SaliencyError::InvalidCellsPerSigma(_))
+            ));
+        }
     }
-    let message = SaliencyError::CurvatureLength { expected: 3, found: 2 }.to_string();
+    let message = SaliencyError::CurvatureLength {
+        expected: 3,
+        found: 2,
+    }
+    .to_string();
     assert!(message.contains("3") && message.contains("2"), "{message}");
 }
 
@@ -584,12 +780,35 @@ fn options_select_what_they_say() {
     // The centre-surround difference is blind to the sign of C …
     let negated: Vec<f32> = c.iter().map(|h| -h).collect();
     let signed = mesh_saliency(&mesh, &c, &exact()).expect("valid");
-    assert!(max_difference(&signed, &mesh_saliency(&mesh, &negated, &exact()).expect("valid")) < 1e-6);
-    // … but not to folding negative C onto positive: the bumps and dents here have both.
-    assert!(c.iter().any(|&h| h < 0.0) && c.iter().any(|&h| h > 0.0));
-    let unsigned = SaliencyOptions { curvature: SaliencyCurvature::AbsMean, ..exact() };
-    let folded = mesh_saliency(&mesh, &c, &unsigned).expect("valid");
-    assert!(max_difference(&signed, &folded) > 0.05);
+    assert!(
+        max_difference(
+            &signed,
+            &mesh_saliency(&mesh, &negated, &exact()).expect("valid")
+        ) < 1e-6
+    );
+    // … but not to folding negative C onto positive: a fat torus is saddle-shaped (H < 0)
+    // around its hole.
+    let fat = mesh_of(&tessellate(
+        Surface::Torus {
+            major: 1.0,
+            minor: 0.6,
+        },
+        160,
+        100,
+        Tessellation::Jittered { amount: 0.3 },
+        1,
+    ));
+    let h = default_curvature(&fat);
+    assert!(h.iter().filter(|&&h| h < 0.0).count() > fat.vertex_count() / 10);
+    let unsigned = SaliencyOptions {
+        curvature: SaliencyCurvature::AbsMean,
+        ..exact()
+    };
+    let (a, b) = (
+        fat.saliency(&exact()).expect("valid"),
+        fat.saliency(&unsigned).expect("valid"),
+    );
+    assert!(max_difference(&a, &b) > 0.1, "{}", max_difference(&a, &b));
     // Where C is positive everywhere the two agree.
     let positive: Vec<f32> = c.iter().map(|h| h.abs() + 1.0).collect();
     let a = mesh_saliency(&mesh, &positive, &exact()).expect("valid");
@@ -597,11 +816,26 @@ fn options_select_what_they_say() {
     assert_eq!(a, b);
     // The fast-mode knob: more cells per σ, closer to exact.
     let quality = |q: f64| {
-        let o = SaliencyOptions { mode: SaliencyMode::Fast { cells_per_sigma: q }, ..exact() };
+        let o = SaliencyOptions {
+            mode: SaliencyMode::Fast { cells_per_sigma: q },
+            ..exact()
+        };
         spearman(&signed, &mesh_saliency(&mesh, &c, &o).expect("valid"))
     };
     let (coarse, fine) = (quality(1.0), quality(6.0));
     assert!(fine > coarse && fine > 0.99, "{coarse} vs {fine}");
+    // Auto picks exact on a coarse mesh and fast on a dense one.
+    let auto = SaliencyOptions::auto();
+    assert_eq!(
+        mesh_saliency(&mesh, &c, &auto),
+        mesh_saliency(&mesh, &c, &exact())
+    );
+    let dense = mesh_of(&bumpy_sphere(480, Tessellation::Regular, 8));
+    let h = default_curvature(&dense);
+    assert_eq!(
+        mesh_saliency(&dense, &h, &auto),
+        mesh_saliency(&dense, &h, &SaliencyOptions::fast())
+    );
     // Repeated runs (parallel) give identical results.
     assert_eq!(signed, mesh_saliency(&mesh, &c, &exact()).expect("valid"));
 }

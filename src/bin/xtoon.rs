@@ -31,6 +31,7 @@ USAGE:
     xtoon analyze <MESH> --out <CSV> [OPTIONS]
     xtoon presets <DIR> [--sheets <DIR>]
     xtoon report <curvature|saliency> [--out-dir <DIR>]
+    xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]
     xtoon help
 
 COMMANDS:
@@ -39,6 +40,11 @@ COMMANDS:
                with --sheets, also a contact sheet of each preset's slices
     report     Regenerate the accuracy/speed figures and charts (default --out-dir docs);
                saliency reads real meshes from $XTOON_MESHES when set
+    render     Render a mesh file headless (Vulkan; lavapipe works) in one style, after its
+               analysis has finished. Styles: toon, xtoon-depth, xtoon-backlight,
+               xtoon-highlight, saliency-highlight, curvature-silhouette, screen-tone,
+               gradation, out-focus, debug-curvature, debug-saliency. --size defaults to
+               800x800; --volume replaces the style's preset tone volume (.tone or PNG)
     help       Print this text
 
 ";
@@ -146,6 +152,7 @@ fn run(args: &[OsString]) -> Result<(), CliError> {
         }
         Some("presets") => presets(rest),
         Some("report") => report(rest),
+        Some("render") => render(rest),
         // Later subcommands (bake, render) go here.
         Some(other) => Err(usage(format!("unknown command `{other}`"))),
         None => Err(usage(format!(
@@ -181,6 +188,46 @@ fn presets(args: &[OsString]) -> Result<(), CliError> {
             .map_err(|e| CliError::Other(e.to_string()))?;
         eprintln!("xtoon: wrote {} contact sheets to {}", written.len(), sheets.display());
     }
+    Ok(())
+}
+
+/// `xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]`.
+fn render(args: &[OsString]) -> Result<(), CliError> {
+    use bevy_xtoon::showcase::{StyleName, parse_size, render_mesh_file};
+    let (mut mesh, mut style, mut out, mut size, mut volume) = (None, None, None, None, None);
+    let mut it = args.iter();
+    while let Some(arg) = it.next() {
+        let mut value = |name: &str| {
+            it.next()
+                .cloned()
+                .ok_or_else(|| usage(format!("{name} needs a value")))
+        };
+        match arg.to_str() {
+            Some("--style") => {
+                let name = value("--style")?;
+                let parsed: StyleName = name.to_string_lossy().parse().map_err(usage)?;
+                set_once(&mut style, parsed, "--style")?;
+            }
+            Some("--out" | "-o") => set_once(&mut out, PathBuf::from(value("--out")?), "--out")?,
+            Some("--size") => {
+                let parsed = parse_size(&value("--size")?.to_string_lossy()).map_err(usage)?;
+                set_once(&mut size, parsed, "--size")?;
+            }
+            Some("--volume") => {
+                set_once(&mut volume, PathBuf::from(value("--volume")?), "--volume")?
+            }
+            Some(flag) if flag.starts_with('-') => {
+                return Err(usage(format!("unknown option `{flag}` for render")));
+            }
+            _ => set_once(&mut mesh, PathBuf::from(arg), "<MESH>")?,
+        }
+    }
+    let mesh = mesh.ok_or_else(|| usage("render needs a mesh file"))?;
+    let style = style.ok_or_else(|| usage("render needs --style"))?;
+    let out = out.ok_or_else(|| usage("render needs --out <PNG>"))?;
+    let size = size.unwrap_or(bevy::math::UVec2::new(800, 800));
+    render_mesh_file(&mesh, style, &out, size, volume.as_deref()).map_err(CliError::Other)?;
+    eprintln!("xtoon: wrote {}", out.display());
     Ok(())
 }
 

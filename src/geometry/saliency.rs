@@ -1,6 +1,106 @@
-//! Mesh saliency (Lee, Varshney & Jacobs 2005).
+//! Mesh saliency: C. H. Lee, A. Varshney, D. W. Jacobs, "Mesh Saliency", SIGGRAPH 2005.
 //!
-//! placeholder docs
+//! Saliency marks the regions whose curvature stands out from their surroundings at some
+//! scale (eyes, nose, vents), as a centre-surround difference of Gaussian-weighted curvature.
+//! The saliency-highlight style of Byun & Jung 2011 (eq. 4) reads it per vertex in [0, 1].
+//!
+//! ```
+//! use bevy_xtoon::geometry::{SaliencyOptions, SurfaceMesh, shapes};
+//!
+//! let torus = shapes::torus(1.0, 0.4, 96, 48);
+//! let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).unwrap();
+//! // Exact on a mesh this coarse, fast on dense ones.
+//! let saliency = mesh.scatter(&mesh.saliency(&SaliencyOptions::auto()).unwrap());
+//! assert!(saliency.iter().all(|s| (0.0..=1.0).contains(s)));
+//! ```
+//!
+//! # Definition
+//!
+//! For every surface vertex `v` of a [`SurfaceMesh`] (in coordinates normalised by the
+//! bounding-box diagonal):
+//!
+//! 1. `C(x)`: the signed mean curvature H of the default estimator
+//!    ([`CurvatureMethod::default`]), or |H| with [`SaliencyCurvature::AbsMean`].
+//! 2. ε = 0.3 % of the bounding-box diagonal ([`DEFAULT_SALIENCY_EPSILON`]; which box:
+//!    [`SaliencyBoundingBox`]); scales σᵢ ∈ {2ε, 3ε, 4ε, 5ε, 6ε} ([`SALIENCY_SCALES`]).
+//! 3. `G(v, σ)`: the Gaussian-weighted mean of C over every vertex x with |x − v| < 2σ
+//!    (Euclidean distance, v itself included), weight exp(−|x − v|² / (2σ²)).
+//! 4. `Sᵢ(v) = |G(v, σᵢ) − G(v, 2σᵢ)|`.
+//! 5. Each Sᵢ is normalised to [0, 1], then multiplied by (M − m̄)², where M (= 1) is its
+//!    maximum and m̄ the mean of its local maxima other than the global one. A local maximum
+//!    is ≥ every 1-ring neighbour; with none, m̄ = 0. Maps with one dominant peak are
+//!    promoted, maps with many similar peaks suppressed (Itti et al. 1998).
+//! 6. `S = Σᵢ Sᵢ`, normalised to [0, 1].
+//!
+//! # Choices where the paper leaves room
+//!
+//! - **Normalising** (steps 5 and 6) is min–max: `(s − min) / (max − min)`.
+//! - **Flat maps.** A map whose range is at most 1e-6 × max |C| is rounding noise of the f32
+//!   curvature, not shape: it gets weight 0. If every map is flat (a plane, a sphere, a
+//!   single triangle, constant C) the saliency is 0 everywhere.
+//! - **Ties.** Two normalised values within 1e-9 count as equal in the local-maximum test
+//!   ("≥"): mathematically tied neighbours (two vertices that only see each other have
+//!   exactly the same Sᵢ) must not be split by rounding.
+//! - **The global maximum** is one vertex, the first (lowest surface index) holding the
+//!   maximum; a second vertex tied with it is an ordinary local maximum.
+//! - **Which vertices.** Isolated vertices (in no triangle) take no part: they are not summed,
+//!   not local maxima, and get 0. Non-finite curvature values count as 0.
+//! - **The bounding box** is by default the box aligned with the surface's principal axes
+//!   ([`SaliencyBoundingBox::Principal`]), whose diagonal turns with the model, so a rigid
+//!   motion leaves ε, and the saliency, unchanged. The axis-aligned box of the input (the
+//!   paper's literal reading, [`SaliencyBoundingBox::AxisAligned`]) grows when a model is
+//!   turned: 4 % for a torus turned by about a radian. For a model posed along its axes the
+//!   two agree (nefertiti_lowres: the principal diagonal is 0.974 of the axis-aligned one).
+//!   Where the covariance is isotropic (spheres, cubes) the principal frame is not
+//!   determined and the principal box follows the pose like the axis-aligned one.
+//! - **Signed or unsigned C.** Sᵢ is blind to flipping the sign of C everywhere, so signed H
+//!   and |H| differ only where H changes sign: |H| folds saddles (H < 0) onto bumps and
+//!   makes a bump–saddle transition less salient.
+//!
+//! # Exact mode
+//!
+//! [`SaliencyMode::Exact`] evaluates the definition as written, in f64. Vertices are
+//! counting-sorted into a uniform grid of cells half the largest cutoff (2 · 12ε) wide. For
+//! each cell the runs of source cells within reach of the cell are listed once; each vertex
+//! then skips the runs out of its own reach and compacts the sources within 24ε. One such
+//! query serves all eight distinct widths (σᵢ and 2σᵢ): with u = d²/(2ε²) the weight of
+//! width kε is e^(−u/k²), and every k² divides 14400, so all eight weights are integer
+//! powers of b = e^(−u/14400): one degree-6 polynomial and 23 multiplications per pair, in
+//! four-lane loops that the compiler vectorises (built for AVX2 + FMA as well, chosen at run
+//! time). Cells are processed in parallel with rayon. Memory is O(n): the grid, a sorted
+//! copy of positions and curvature, five values per vertex, and one scratch list per thread.
+//! The cost grows with the vertices within 24ε of each vertex, quadratically under
+//! refinement: about 750 pairs per vertex on nefertiti_lowres.
+//!
+//! # Fast mode
+//!
+//! [`SaliencyMode::Fast`] computes each of the eight Gaussian means G(·, σ) on its own
+//! lattice of cells σ / `cells_per_sigma` wide, laid in the surface's principal frame (so
+//! the approximation is as pose-invariant as the definition):
+//!
+//! 1. vertices are clustered by cell; a cluster keeps its centroid, its vertex count (its
+//!    mass), its curvature sum, the first moment Σ (x − c)(C(x) − C̄) and its spread;
+//! 2. at each centroid, G and ∇G are summed over the clusters within reach: each cluster
+//!    weighs its mass at its centroid, its curvature sum is corrected to first order for the
+//!    curvature varying across it, and it counts by the fraction of it inside the 2σ sphere
+//!    (a linear ramp across its spread), so the hard cutoff splits a straddling cluster. The
+//!    gradient includes the derivative of that fraction, the flux of vertices crossing the
+//!    sphere as the query moves: the weight at the cutoff is e⁻² ≈ 0.14, so this term is as
+//!    large as the Gaussian's own gradient, and without it the result is only first-order
+//!    accurate in the cell size;
+//! 3. each vertex takes its cluster's G plus ∇G · (v − centroid).
+//!
+//! Where cells would hold fewer than 1.25 vertices on average (the mesh is coarse for that
+//! width), the width is summed exactly over the vertices instead, which then costs no
+//! more. Steps 4–6 of the definition then run unchanged on the per-vertex values. The cost
+//! per vertex is bounded however dense the mesh: eight hash insertions and eight linear
+//! extrapolations, plus the cluster sums, whose total depends on the surface area over ε²
+//! and `cells_per_sigma`⁴, not on the vertex count. The error falls as 1/`cells_per_sigma`²;
+//! `docs/saliency.md` charts time against agreement with exact.
+//!
+//! On coarse meshes exact is the cheaper of the two (at the default quality, below about
+//! 35k vertices for a bust-like model). [`SaliencyMode::Auto`] samples the exact cost and
+//! picks whichever is cheaper, so it suits analysis of arbitrary meshes on load.
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -23,19 +123,31 @@ const WIDTHS: [f64; 8] = [2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0];
 const SCALE_WIDTHS: [(usize, usize); 5] = [(0, 2), (1, 4), (2, 5), (3, 6), (4, 7)];
 
 /// Default fast-mode lattice resolution: cells per Gaussian width σ.
-pub const DEFAULT_CELLS_PER_SIGMA: f64 = 3.0;
+pub const DEFAULT_CELLS_PER_SIGMA: f64 = 2.0;
 
 /// How the Gaussian-weighted means are computed.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum SaliencyMode {
-    /// The definition, summed over every vertex in range: cost grows with the number of
-    /// vertices within 2σ of each vertex, i.e. quadratically under refinement.
+    /// The definition, summed over every vertex in range: the cost per vertex is the number
+    /// of vertices within 24ε (the largest 2σ), so the total grows quadratically under
+    /// refinement.
+    #[default]
     Exact,
-    /// Clustered sources, evaluated on a sparse lattice and interpolated back: cost per
-    /// vertex bounded whatever the density.
+    /// Vertices clustered on a lattice per Gaussian width, the means evaluated at the
+    /// cluster centroids and extrapolated to the vertices: cost per vertex bounded whatever
+    /// the density.
     Fast {
         /// Lattice cells per Gaussian width σ (the quality knob), in `[1, 16]`. Higher is
-        /// closer to [`SaliencyMode::Exact`] and slower (about quadratically).
+        /// closer to [`SaliencyMode::Exact`] (the error falls as 1/`cells_per_sigma`²) and
+        /// slower (roughly quadratically: 13× from 1 to 4 on a 540k-vertex mesh).
+        cells_per_sigma: f64,
+    },
+    /// Exact where it is cheaper than fast at this quality (coarse meshes: fewer than
+    /// [`AUTO_EXACT_PAIRS_PER_CELL_PER_SIGMA`] × `cells_per_sigma` vertices within 24ε of a
+    /// vertex, on average over a sample), else [`SaliencyMode::Fast`]. For analysing
+    /// meshes of any size on load.
+    Auto {
+        /// As for [`SaliencyMode::Fast`].
         cells_per_sigma: f64,
     },
 }
@@ -45,13 +157,18 @@ impl SaliencyMode {
     pub const FAST: SaliencyMode = SaliencyMode::Fast {
         cells_per_sigma: DEFAULT_CELLS_PER_SIGMA,
     };
+
+    /// Auto mode at [`DEFAULT_CELLS_PER_SIGMA`].
+    pub const AUTO: SaliencyMode = SaliencyMode::Auto {
+        cells_per_sigma: DEFAULT_CELLS_PER_SIGMA,
+    };
 }
 
-impl Default for SaliencyMode {
-    fn default() -> Self {
-        SaliencyMode::Exact
-    }
-}
+/// [`SaliencyMode::Auto`] runs exact below this many vertices within 24ε of a vertex per
+/// unit of `cells_per_sigma`. Measured break-even on nefertiti_lowres (750 pairs per
+/// vertex, `docs/saliency_results.md`): exact 0.106 s, fast 0.059, 0.127 and 0.240 s at 1,
+/// 2 and 4 cells per σ, so exact wins below about 420 × `cells_per_sigma` pairs.
+pub const AUTO_EXACT_PAIRS_PER_CELL_PER_SIGMA: f64 = 420.0;
 
 /// Which per-vertex curvature the saliency measures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -107,6 +224,14 @@ impl SaliencyOptions {
             ..Self::default()
         }
     }
+
+    /// Default options in auto mode (exact where cheaper, else fast).
+    pub fn auto() -> Self {
+        Self {
+            mode: SaliencyMode::AUTO,
+            ..Self::default()
+        }
+    }
 }
 
 /// Why saliency cannot be computed.
@@ -156,7 +281,8 @@ pub fn mesh_saliency(
     if !(options.epsilon.is_finite() && (1e-5..=0.05).contains(&options.epsilon)) {
         return Err(SaliencyError::InvalidEpsilon(options.epsilon));
     }
-    if let SaliencyMode::Fast { cells_per_sigma } = options.mode
+    if let SaliencyMode::Fast { cells_per_sigma } | SaliencyMode::Auto { cells_per_sigma } =
+        options.mode
         && !(cells_per_sigma.is_finite() && (1.0..=16.0).contains(&cells_per_sigma))
     {
         return Err(SaliencyError::InvalidCellsPerSigma(cells_per_sigma));
@@ -182,10 +308,27 @@ pub fn mesh_saliency(
         })
         .collect();
     let epsilon = saliency_epsilon(mesh, options);
-    let scale_maps = match options.mode {
-        SaliencyMode::Exact => exact_scale_maps(&points, &curvature, epsilon),
+    let mode = match options.mode {
+        SaliencyMode::Auto { cells_per_sigma } => {
+            let threshold = AUTO_EXACT_PAIRS_PER_CELL_PER_SIGMA * cells_per_sigma;
+            if exact_pairs_per_vertex(&points, epsilon) < threshold {
+                SaliencyMode::Exact
+            } else {
+                SaliencyMode::Fast { cells_per_sigma }
+            }
+        }
+        mode => mode,
+    };
+    let scale_maps = match mode {
+        SaliencyMode::Exact | SaliencyMode::Auto { .. } => {
+            exact_scale_maps(&points, &curvature, epsilon)
+        }
         SaliencyMode::Fast { cells_per_sigma } => {
-            fast_scale_maps(&points, &curvature, epsilon, cells_per_sigma)
+            // The lattice is laid in the principal frame, so it moves with the model and
+            // the approximation does not depend on the pose.
+            let frame = PrincipalFrame::of(mesh);
+            let in_frame: Vec<DVec3> = points.iter().map(|&p| frame.to_frame(p)).collect();
+            fast_scale_maps(&in_frame, &curvature, epsilon, cells_per_sigma)
         }
     };
     let noise_floor = NOISE_FLOOR * curvature.iter().fold(0.0f64, |m, c| m.max(c.abs()));
@@ -224,52 +367,50 @@ fn combine_scales(
         local[v as usize] = i as u32;
     }
     let mut total = vec![0.0f64; active.len()];
-    for scale in 0..SALIENCY_SCALES.len() {
-        let values: Vec<f64> = scale_maps.iter().map(|s| s[scale]).collect();
-        let (lo, hi) = values
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &s| {
-                (lo.min(s), hi.max(s))
-            });
+    for (scale, _) in SALIENCY_SCALES.iter().enumerate() {
+        let values: Vec<f64> = par_map_indices(active.len(), |i| scale_maps[i][scale]);
+        let (lo, hi) = min_max(&values);
         let range = hi - lo;
         if !(range > noise_floor && range.is_finite()) {
             continue;
         }
-        let normalised: Vec<f64> = values.iter().map(|&s| (s - lo) / range).collect();
-        // The global maximum: the first vertex holding the largest value.
-        let global = normalised
-            .iter()
-            .enumerate()
-            .fold(0, |best, (i, &s)| if s > normalised[best] { i } else { best });
-        let is_local_max = |i: usize| {
-            let s = normalised[i];
-            mesh.neighbors(active[i] as usize)
-                .iter()
-                .all(|&w| normalised[local[w as usize] as usize] <= s + TIE)
+        let normalised: Vec<f64> = par_map_indices(values.len(), |i| (values[i] - lo) / range);
+        // The global maximum: the first vertex holding the largest value (normalised to 1).
+        let global = normalised.iter().position(|&s| s >= 1.0).unwrap_or(0);
+        // Local maxima, summed in fixed chunks so the result does not depend on how the
+        // threads split the work.
+        let local_max_sum = |chunk: usize| {
+            let start = chunk * COMBINE_CHUNK;
+            (start..(start + COMBINE_CHUNK).min(active.len()))
+                .filter(|&i| {
+                    let s = normalised[i];
+                    i != global
+                        && mesh
+                            .neighbors(active[i] as usize)
+                            .iter()
+                            .all(|&w| normalised[local[w as usize] as usize] <= s + TIE)
+                })
+                .fold((0.0, 0usize), |(sum, count), i| {
+                    (sum + normalised[i], count + 1)
+                })
         };
-        let (sum, count) = if active.len() >= PARALLEL_MIN {
-            (0..active.len())
-                .into_par_iter()
-                .filter(|&i| i != global && is_local_max(i))
-                .map(|i| (normalised[i], 1usize))
-                .reduce(|| (0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
-        } else {
-            (0..active.len())
-                .filter(|&i| i != global && is_local_max(i))
-                .fold((0.0, 0), |a, i| (a.0 + normalised[i], a.1 + 1))
-        };
+        let partial = par_map_indices(active.len().div_ceil(COMBINE_CHUNK), local_max_sum);
+        let (sum, count) = partial.iter().fold((0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         let mean_local_max = if count > 0 { sum / count as f64 } else { 0.0 };
         let weight = (1.0 - mean_local_max).powi(2);
-        if std::env::var("SAL_DEBUG").is_ok() { eprintln!("scale {scale} range {range:e} count {count} mean {mean_local_max:.4} weight {weight:.4}"); }
-        for (t, s) in total.iter_mut().zip(&normalised) {
-            *t += weight * s;
+        if active.len() >= PARALLEL_MIN {
+            total
+                .par_iter_mut()
+                .zip(&normalised)
+                .for_each(|(t, s)| *t += weight * s);
+        } else {
+            total
+                .iter_mut()
+                .zip(&normalised)
+                .for_each(|(t, s)| *t += weight * s);
         }
     }
-    let (lo, hi) = total
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &s| {
-            (lo.min(s), hi.max(s))
-        });
+    let (lo, hi) = min_max(&total);
     let range = hi - lo;
     let mut out = vec![0.0f32; n];
     if range > 0.0 && range.is_finite() {
@@ -280,55 +421,102 @@ fn combine_scales(
     out
 }
 
+/// Vertices per chunk of the local-maximum sums.
+const COMBINE_CHUNK: usize = 4096;
+
+/// `(0..n).map(f)`, in parallel when it pays.
+fn par_map_indices<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
+    if n >= PARALLEL_MIN {
+        (0..n).into_par_iter().map(f).collect()
+    } else {
+        (0..n).map(f).collect()
+    }
+}
+
+/// Smallest and largest value (exact in any order, so parallel is deterministic).
+fn min_max(values: &[f64]) -> (f64, f64) {
+    let fold = |(lo, hi): (f64, f64), &s: &f64| (lo.min(s), hi.max(s));
+    let empty = (f64::INFINITY, f64::NEG_INFINITY);
+    if values.len() >= PARALLEL_MIN {
+        values
+            .par_iter()
+            .fold(|| empty, fold)
+            .reduce(|| empty, |a, b| (a.0.min(b.0), a.1.max(b.1)))
+    } else {
+        values.iter().fold(empty, fold)
+    }
+}
+
 /// Below this many items, rayon's scheduling costs more than it saves.
 const PARALLEL_MIN: usize = 4096;
 
 // ---------------------------------------------------------------------------------------
 // Principal bounding box
 
-/// Diagonal of the surface's bounding box in its principal frame, in normalised units.
-fn principal_box_diagonal(mesh: &SurfaceMesh) -> f64 {
-    let positions = mesh.normalized_positions();
-    let areas = mesh.point_areas();
-    let total: f64 = areas.iter().sum();
-    let weight = |v: usize| {
-        if total > 0.0 {
-            areas[v]
-        } else {
-            1.0
+/// The surface's principal frame: the area-weighted centroid of its vertices and the
+/// eigenvectors of their area-weighted covariance. It moves with the model.
+struct PrincipalFrame {
+    origin: DVec3,
+    axes: [DVec3; 3],
+}
+
+impl PrincipalFrame {
+    fn of(mesh: &SurfaceMesh) -> Self {
+        let positions = mesh.normalized_positions();
+        let areas = mesh.point_areas();
+        let active = |v: &usize| !mesh.neighbors(*v).is_empty();
+        // Mixed areas are positive on any kept triangle; fall back to equal weights anyway.
+        let area_total: f64 = (0..positions.len()).filter(active).map(|v| areas[v]).sum();
+        let weight = |v: usize| if area_total > 0.0 { areas[v] } else { 1.0 };
+        let (mut mass, mut origin) = (0.0, DVec3::ZERO);
+        for v in (0..positions.len()).filter(active) {
+            mass += weight(v);
+            origin += weight(v) * positions[v];
         }
-    };
-    let active = |v: &usize| !mesh.neighbors(*v).is_empty();
-    let n = positions.len();
-    let mut mass = 0.0;
-    let mut mean = DVec3::ZERO;
-    for v in (0..n).filter(active) {
-        mass += weight(v);
-        mean += weight(v) * positions[v];
-    }
-    if !(mass > 0.0) {
-        return 1.0;
-    }
-    mean /= mass;
-    let mut cov = [[0.0f64; 3]; 3];
-    for v in (0..n).filter(active) {
-        let d = positions[v] - mean;
-        let d = [d.x, d.y, d.z];
-        for (a, row) in cov.iter_mut().enumerate() {
-            for (b, c) in row.iter_mut().enumerate() {
-                *c += weight(v) * d[a] * d[b];
+        if !(mass > 0.0 && origin.is_finite()) {
+            return Self {
+                origin: DVec3::ZERO,
+                axes: [DVec3::X, DVec3::Y, DVec3::Z],
+            };
+        }
+        origin /= mass;
+        let mut covariance = [[0.0f64; 3]; 3];
+        for v in (0..positions.len()).filter(active) {
+            let d = (positions[v] - origin).to_array();
+            for (a, row) in covariance.iter_mut().enumerate() {
+                for (b, c) in row.iter_mut().enumerate() {
+                    *c += weight(v) * d[a] * d[b];
+                }
             }
         }
+        Self {
+            origin,
+            axes: symmetric_eigenvectors(covariance),
+        }
     }
-    let axes = symmetric_eigenvectors(cov);
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for v in (0..n).filter(active) {
-        let p = positions[v];
-        let q = DVec3::new(p.dot(axes[0]), p.dot(axes[1]), p.dot(axes[2]));
-        lo = lo.min(q);
-        hi = hi.max(q);
+
+    /// `p` in frame coordinates.
+    fn to_frame(&self, p: DVec3) -> DVec3 {
+        let d = p - self.origin;
+        DVec3::new(
+            d.dot(self.axes[0]),
+            d.dot(self.axes[1]),
+            d.dot(self.axes[2]),
+        )
     }
+}
+
+/// Diagonal of the surface's bounding box in its principal frame, in normalised units.
+fn principal_box_diagonal(mesh: &SurfaceMesh) -> f64 {
+    let frame = PrincipalFrame::of(mesh);
+    let positions = mesh.normalized_positions();
+    let (lo, hi) = (0..positions.len())
+        .filter(|&v| !mesh.neighbors(v).is_empty())
+        .map(|v| frame.to_frame(positions[v]))
+        .fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), q| (lo.min(q), hi.max(q)),
+        );
     let diagonal = (hi - lo).length();
     if diagonal > 0.0 && diagonal.is_finite() {
         diagonal
@@ -356,16 +544,14 @@ fn symmetric_eigenvectors(mut a: [[f64; 3]; 3]) -> [DVec3; 3] {
             let c = 1.0 / (t * t + 1.0).sqrt();
             let s = t * c;
             // A ← Jᵀ A J, V ← V J for the rotation J in the (p, q) plane.
-            for k in 0..3 {
-                let (akp, akq) = (a[k][p], a[k][q]);
-                a[k][p] = c * akp - s * akq;
-                a[k][q] = s * akp + c * akq;
+            for row in a.iter_mut() {
+                let (akp, akq) = (row[p], row[q]);
+                row[p] = c * akp - s * akq;
+                row[q] = s * akp + c * akq;
             }
-            for k in 0..3 {
-                let (apk, aqk) = (a[p][k], a[q][k]);
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
-            }
+            let (rp, rq) = (a[p], a[q]);
+            a[p] = std::array::from_fn(|k| c * rp[k] - s * rq[k]);
+            a[q] = std::array::from_fn(|k| s * rp[k] + c * rq[k]);
             for row in v.iter_mut() {
                 let (vkp, vkq) = (row[p], row[q]);
                 row[p] = c * vkp - s * vkq;
@@ -397,7 +583,13 @@ impl Grid {
     fn new(points: &[DVec3], min_cell: f64) -> Self {
         let (lo, hi) = bounds(points);
         let extent = (hi - lo).max(DVec3::ZERO);
-        let mut cell = min_cell.max(extent.max_element() / MAX_GRID_DIM as f64);
+        // At most MAX_GRID_DIM cells per axis, and not many more cells than points: scanning
+        // millions of empty cells would cost more than a coarse mesh's sums.
+        let padded = extent + DVec3::splat(min_cell.max(0.0));
+        let sparse = (padded.x * padded.y * padded.z / (8 * points.len().max(1)) as f64).cbrt();
+        let mut cell = min_cell
+            .max(extent.max_element() / MAX_GRID_DIM as f64)
+            .max(sparse);
         if !(cell > 0.0 && cell.is_finite()) {
             cell = 1.0;
         }
@@ -410,7 +602,10 @@ impl Grid {
             cell_start: Vec::new(),
             order: Vec::new(),
         };
-        let cells: Vec<u32> = points.iter().map(|&p| grid.linear(grid.cell_of(p)) as u32).collect();
+        let cells: Vec<u32> = points
+            .iter()
+            .map(|&p| grid.linear(grid.cell_of(p)) as u32)
+            .collect();
         let total = dims[0] * dims[1] * dims[2];
         let mut start = vec![0u32; total + 1];
         for &c in &cells {
@@ -432,7 +627,9 @@ impl Grid {
 
     fn cell_of(&self, p: DVec3) -> [usize; 3] {
         let f = (p - self.origin) / self.cell;
-        let clamp = |x: f64, d: usize| (x.floor().max(0.0) as usize).min(d - 1);
+        // `as` truncates towards zero and saturates negatives (and NaN) to 0: for x ≥ 0 that
+        // is floor, without the libm call the baseline x86-64 target makes for `floor`.
+        let clamp = |x: f64, d: usize| (x as usize).min(d - 1);
         [
             clamp(f.x, self.dims[0]),
             clamp(f.y, self.dims[1]),
@@ -457,20 +654,17 @@ struct Sources {
     x: Vec<f64>,
     y: Vec<f64>,
     z: Vec<f64>,
-    /// How many vertices each source stands for.
-    mass: Vec<f64>,
     /// Sum of the curvature of those vertices.
     value: Vec<f64>,
 }
 
 impl Sources {
-    fn new(grid: &Grid, points: &[DVec3], mass: &[f64], value: &[f64]) -> Self {
+    fn new(grid: &Grid, points: &[DVec3], value: &[f64]) -> Self {
         let pick = |f: &dyn Fn(usize) -> f64| grid.order.iter().map(|&i| f(i as usize)).collect();
         Sources {
             x: pick(&|i| points[i].x),
             y: pick(&|i| points[i].y),
             z: pick(&|i| points[i].z),
-            mass: pick(&|i| mass[i]),
             value: pick(&|i| value[i]),
         }
     }
@@ -576,7 +770,13 @@ fn evaluate<K: Kernel>(
                 near.clear();
                 near.extend(
                     runs.iter()
-                        .filter(|run| (run.lo - q).max(q - run.hi).max(DVec3::ZERO).length_squared() < reach2)
+                        .filter(|run| {
+                            (run.lo - q)
+                                .max(q - run.hi)
+                                .max(DVec3::ZERO)
+                                .length_squared()
+                                < reach2
+                        })
                         .map(|run| run.slots.clone()),
                 );
                 kernel.query(&mut scratch, q, sources, &near)
@@ -616,7 +816,9 @@ fn candidate_runs(grid: &Grid, lo: DVec3, hi: DVec3, reach: f64) -> Vec<Candidat
     let pad = DVec3::splat(1e-9 * grid.cell);
     // Squared distance between [lo, hi] and cell k along axis a.
     let gap2 = |a: usize, k: usize| {
-        let g = (cell_lo(a, k) - hi[a]).max(lo[a] - cell_lo(a, k + 1)).max(0.0);
+        let g = (cell_lo(a, k) - hi[a])
+            .max(lo[a] - cell_lo(a, k + 1))
+            .max(0.0);
         g * g
     };
     let mut runs: Vec<CandidateRun> = Vec::new();
@@ -658,8 +860,9 @@ fn candidate_runs(grid: &Grid, lo: DVec3, hi: DVec3, reach: f64) -> Vec<Candidat
     runs
 }
 
-/// e^x for x in [−0.03, 0] to about 1 ulp (Taylor to degree 6; the remainder is below
-/// 2e-16 there). Plain arithmetic, so the inner loops vectorise.
+/// e^x for small x ≤ 0 by Taylor to degree 6: the relative remainder is below 3e-16 on
+/// [−0.02, 0] (exact mode's range) and 4e-14 on [−0.04, 0]. Plain arithmetic, so the
+/// inner loops vectorise.
 #[inline(always)]
 fn exp_small(x: f64) -> f64 {
     const C: [f64; 7] = [
@@ -698,6 +901,8 @@ struct ExactKernel {
 struct ExactScratch {
     d2: Vec<f64>,
     c: Vec<f64>,
+    /// Distances to one run of sources, before compaction.
+    run_d2: Vec<f64>,
 }
 
 impl Kernel for ExactKernel {
@@ -736,11 +941,17 @@ impl ExactKernel {
         let max_cut = self.cutoff2[7];
         let mut n = 0;
         for run in runs {
-            for j in run.clone() {
-                let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
-                let d2 = dx * dx + dy * dy + dz * dz;
+            // Distances first, in a loop that vectorises; then the compaction.
+            let (xs, ys, zs) = (&s.x[run.clone()], &s.y[run.clone()], &s.z[run.clone()]);
+            let distances = &mut scratch.run_d2;
+            distances.clear();
+            distances.extend(xs.iter().zip(ys).zip(zs).map(|((x, y), z)| {
+                let (dx, dy, dz) = (x - q.x, y - q.y, z - q.z);
+                dx * dx + dy * dy + dz * dz
+            }));
+            for (&d2, &c) in distances.iter().zip(&s.value[run.clone()]) {
                 d2s[n] = d2;
-                cs[n] = s.value[j];
+                cs[n] = c;
                 n += (d2 < max_cut) as usize;
             }
         }
@@ -748,7 +959,10 @@ impl ExactKernel {
         d2s[n..padded].fill(max_cut);
         let mut den = [[0.0f64; L]; 8];
         let mut num = [[0.0f64; L]; 8];
-        for (d, c) in d2s[..padded].chunks_exact(L).zip(cs[..padded].chunks_exact(L)) {
+        for (d, c) in d2s[..padded]
+            .chunks_exact(L)
+            .zip(cs[..padded].chunks_exact(L))
+        {
             for lane in 0..L {
                 let w = self.weights(d[lane]);
                 for k in 0..8 {
@@ -759,9 +973,8 @@ impl ExactKernel {
             }
         }
         // Each vertex is within range of itself, so every denominator is at least 1.
-        let g: [f64; 8] = std::array::from_fn(|k| {
-            num[k].iter().sum::<f64>() / den[k].iter().sum::<f64>()
-        });
+        let g: [f64; 8] =
+            std::array::from_fn(|k| num[k].iter().sum::<f64>() / den[k].iter().sum::<f64>());
         SCALE_WIDTHS.map(|(a, b)| (g[a] - g[b]).abs())
     }
 
@@ -790,12 +1003,37 @@ impl ExactKernel {
 }
 
 /// Per-vertex |G(σᵢ) − G(2σᵢ)| for the five scales, summing over every vertex in range.
-pub fn exact_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64) -> Vec<[f64; 5]> {
+/// Average number of vertices within the largest cutoff (24ε) of a vertex, over up to 256
+/// vertices spread through the index range: the per-vertex cost of exact mode.
+fn exact_pairs_per_vertex(points: &[DVec3], epsilon: f64) -> f64 {
     let reach = 2.0 * WIDTHS[7] * epsilon;
     let grid = Grid::new(points, reach / 2.0);
-    let ones = vec![1.0; points.len()];
-    let sources = Sources::new(&grid, points, &ones, curvature);
-    evaluate(&grid, &sources, &grid, points, reach, &ExactKernel::new(epsilon))
+    let samples = points.len().min(256);
+    let total: usize = (0..samples)
+        .map(|i| {
+            let q = points[i * points.len() / samples];
+            candidate_runs(&grid, q, q, reach)
+                .iter()
+                .flat_map(|run| &grid.order[run.slots.clone()])
+                .filter(|&&j| points[j as usize].distance_squared(q) < reach * reach)
+                .count()
+        })
+        .sum();
+    total as f64 / samples.max(1) as f64
+}
+
+fn exact_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64) -> Vec<[f64; 5]> {
+    let reach = 2.0 * WIDTHS[7] * epsilon;
+    let grid = Grid::new(points, reach / 2.0);
+    let sources = Sources::new(&grid, points, curvature);
+    evaluate(
+        &grid,
+        &sources,
+        &grid,
+        points,
+        reach,
+        &ExactKernel::new(epsilon),
+    )
 }
 
 // ---------------------------------------------------------------------------------------
@@ -818,7 +1056,13 @@ impl SingleKernel {
     avx2_query!((), f64);
 
     #[inline(always)]
-    fn query_body(&self, _: &mut (), q: DVec3, s: &Sources, runs: &[std::ops::Range<usize>]) -> f64 {
+    fn query_body(
+        &self,
+        _: &mut (),
+        q: DVec3,
+        s: &Sources,
+        runs: &[std::ops::Range<usize>],
+    ) -> f64 {
         let (mut den, mut num) = (0.0, 0.0);
         for run in runs {
             for j in run.clone() {
@@ -847,28 +1091,57 @@ fn gaussian_within_cutoff(u: f64) -> f64 {
     w
 }
 
+/// What the fast kernel knows of each cluster beyond its centroid, mass and curvature sum,
+/// in grid order.
+///
+/// Packed per cluster (one or two cache lines, where the inner loop would otherwise touch
+/// one per field): centroid x, y, z; mass; curvature sum; Σ (x − c)·(C(x) − C̄), how
+/// curvature varies across the cluster (3); 1 / (2a), a the half-width of the cluster's
+/// spread along a tangent direction; 1 / (2 max(a, h/2)), the same for the gradient's
+/// cutoff ramp.
+struct ClusterShape {
+    packed: Vec<[f64; 10]>,
+    /// (cutoff + max(a, h/2))²: beyond it a cluster contributes nothing, not even flux.
+    reach2: Vec<f64>,
+}
+
 /// One Gaussian width over clusters, with the gradient of both sums with respect to the
 /// query point, so G can be extrapolated from a cluster's centroid to its vertices.
-struct GradientKernel {
+///
+/// A cluster of mass m, curvature sum s and centroid at r from the query contributes
+/// `f · w(r) · (m, s − r·Σ(x − c)C(x) / σ²)`: its weight at the centroid, the curvature sum
+/// corrected to first order for curvature that varies across the cluster, and the fraction
+/// `f` of the cluster inside the cutoff sphere. `f` ramps linearly across the cluster's own
+/// spread, so a straddling cluster is split instead of taken or dropped whole. The gradient
+/// includes the derivative of `f`: the flux of vertices entering and leaving the sphere as
+/// the query moves, which is as large as the Gaussian's own gradient (the weight at the
+/// cutoff is e⁻² ≈ 0.14) and without which the extrapolation is only first-order accurate.
+struct GradientKernel<'a> {
     inv_two_sigma2: f64,
     inv_sigma2: f64,
-    cutoff2: f64,
+    cutoff: f64,
+    /// The largest cluster reach, squared: padding entries sit there and weigh nothing.
+    reach2: f64,
+    shape: &'a ClusterShape,
 }
 
-/// Compacted offsets, masses and curvature sums of the clusters in range of one query.
+/// Indices and squared distances of the clusters in reach of one query.
 #[derive(Default)]
 struct GradientScratch {
-    columns: [Vec<f64>; 5],
+    index: Vec<u32>,
+    d2: Vec<f64>,
+    /// Distances to one run of clusters, before compaction.
+    run_d2: Vec<f64>,
 }
 
-impl Kernel for GradientKernel {
+impl Kernel for GradientKernel<'_> {
     type Scratch = GradientScratch;
     /// G and ∇G.
     type Out = (f64, [f64; 3]);
     dispatch_query!();
 }
 
-impl GradientKernel {
+impl GradientKernel<'_> {
     avx2_query!(GradientScratch, (f64, [f64; 3]));
 
     #[inline(always)]
@@ -879,61 +1152,93 @@ impl GradientKernel {
         s: &Sources,
         runs: &[std::ops::Range<usize>],
     ) -> (f64, [f64; 3]) {
-        // Compact the clusters in range, padded to whole lanes with massless entries.
+        // Compact the clusters in reach, padded to whole lanes with entries beyond reach
+        // (weight zero).
         const L: usize = 4;
         let total: usize = runs.iter().map(|r| r.len()).sum::<usize>() + L;
-        if scratch.columns[0].len() < total {
-            for c in &mut scratch.columns {
-                c.resize(total, 0.0);
-            }
+        if scratch.index.len() < total {
+            scratch.index.resize(total, 0);
+            scratch.d2.resize(total, 0.0);
         }
-        let [xs, ys, zs, ms, vs] = &mut scratch.columns;
-        let (xs, ys, zs, ms, vs) = (
-            &mut xs[..total],
-            &mut ys[..total],
-            &mut zs[..total],
-            &mut ms[..total],
-            &mut vs[..total],
-        );
+        let (index, d2s) = (&mut scratch.index[..total], &mut scratch.d2[..total]);
         let mut n = 0;
         for run in runs {
-            for j in run.clone() {
-                let (dx, dy, dz) = (s.x[j] - q.x, s.y[j] - q.y, s.z[j] - q.z);
-                xs[n] = dx;
-                ys[n] = dy;
-                zs[n] = dz;
-                ms[n] = s.mass[j];
-                vs[n] = s.value[j];
-                n += ((dx * dx + dy * dy + dz * dz) < self.cutoff2) as usize;
+            // Distances first, in a loop that vectorises; then the compaction.
+            let (xs, ys, zs) = (&s.x[run.clone()], &s.y[run.clone()], &s.z[run.clone()]);
+            let distances = &mut scratch.run_d2;
+            distances.clear();
+            distances.extend(xs.iter().zip(ys).zip(zs).map(|((x, y), z)| {
+                let (dx, dy, dz) = (x - q.x, y - q.y, z - q.z);
+                dx * dx + dy * dy + dz * dz
+            }));
+            for ((&d2, &reach2), j) in distances
+                .iter()
+                .zip(&self.shape.reach2[run.clone()])
+                .zip(run.clone())
+            {
+                index[n] = j as u32;
+                d2s[n] = d2;
+                n += (d2 < reach2) as usize;
             }
         }
         let padded = n.div_ceil(L) * L;
-        for column in [&mut *xs, &mut *ys, &mut *zs, &mut *ms, &mut *vs] {
-            column[n..padded].fill(0.0);
-        }
-        // Σ m·w, Σ s·w, Σ m·w·d (3), Σ s·w·d (3), in L lanes.
+        index[n..padded].fill(0);
+        d2s[n..padded].fill(self.reach2);
+        let packed = &self.shape.packed;
+        // Σ f·w·m, Σ f·w·s, then Σ ∂(f·w)·m·r and Σ ∂(f·w)·s·r (3 each), in L lanes.
         let mut lanes = [[0.0f64; L]; 8];
         for j in (0..padded).step_by(L) {
             for lane in 0..L {
-                let (dx, dy, dz) = (xs[j + lane], ys[j + lane], zs[j + lane]);
-                let w = gaussian_within_cutoff((dx * dx + dy * dy + dz * dz) * self.inv_two_sigma2);
-                let (wm, ws) = (w * ms[j + lane], w * vs[j + lane]);
-                lanes[0][lane] += wm;
-                lanes[1][lane] += ws;
-                lanes[2][lane] += wm * dx;
-                lanes[3][lane] += wm * dy;
-                lanes[4][lane] += wm * dz;
-                lanes[5][lane] += ws * dx;
-                lanes[6][lane] += ws * dy;
-                lanes[7][lane] += ws * dz;
+                let (cluster, d2) = (&packed[index[j + lane] as usize], d2s[j + lane]);
+                let r = [cluster[0] - q.x, cluster[1] - q.y, cluster[2] - q.z];
+                // d ≥ 0; the centroid's own cluster has d = 0, far inside.
+                let inv_d = 1.0 / d2.sqrt().max(1e-300);
+                let d = d2 * inv_d;
+                let inside = ((self.cutoff - d) * cluster[8] + 0.5).clamp(0.0, 1.0);
+                let ramp = (self.cutoff - d) * cluster[9] + 0.5;
+                let flux = if ramp > 0.0 && ramp < 1.0 {
+                    cluster[9] * inv_d
+                } else {
+                    0.0
+                };
+                let w0 = if d2 < self.reach2 {
+                    gaussian_near_cutoff(d2 * self.inv_two_sigma2)
+                } else {
+                    0.0
+                };
+                let correction =
+                    (r[0] * cluster[5] + r[1] * cluster[6] + r[2] * cluster[7]) * self.inv_sigma2;
+                let (m, c) = (cluster[3], cluster[4] - correction);
+                let w = inside * w0;
+                let gw = w0 * (inside * self.inv_sigma2 + flux);
+                lanes[0][lane] += w * m;
+                lanes[1][lane] += w * c;
+                lanes[2][lane] += gw * m * r[0];
+                lanes[3][lane] += gw * m * r[1];
+                lanes[4][lane] += gw * m * r[2];
+                lanes[5][lane] += gw * c * r[0];
+                lanes[6][lane] += gw * c * r[1];
+                lanes[7][lane] += gw * c * r[2];
             }
         }
         let acc = lanes.map(|l| l.iter().sum::<f64>());
-        // The query is a centroid of its own cluster, so the mass sum is at least 1.
+        // The query is the centroid of a cluster, fully inside at distance 0: the mass sum
+        // is at least 1.
         let g = acc[1] / acc[0];
-        let grad = [0, 1, 2].map(|a| (acc[5 + a] - g * acc[2 + a]) / acc[0] * self.inv_sigma2);
+        let grad = [0, 1, 2].map(|a| (acc[5 + a] - g * acc[2 + a]) / acc[0]);
         (g, grad)
     }
+}
+
+/// e^(−u) for u in [0, 9] (a cluster's reach is at most (2 + 2.2/q)²/2 ≤ 8.5 for q ≥ 1):
+/// (e^(−u/256))²⁵⁶, the argument in [−0.036, 0].
+#[inline(always)]
+fn gaussian_near_cutoff(u: f64) -> f64 {
+    let mut w = exp_small(-u / 256.0);
+    for _ in 0..8 {
+        w *= w;
+    }
+    w
 }
 
 /// A fast integer hasher for lattice keys (multiply-rotate, as FxHash).
@@ -956,6 +1261,17 @@ impl Hasher for KeyHasher {
 
 type KeyMap = HashMap<u64, u32, BuildHasherDefault<KeyHasher>>;
 
+/// Added to lattice coordinates so they are non-negative; [`smoothed_field`] keeps cells
+/// large enough that |index| < 2²⁰.
+const LATTICE_OFFSET: i64 = 1 << 20;
+
+/// ⌊x⌋ for |x| < 2⁶³, without the libm call the baseline x86-64 target makes for `floor`.
+#[inline]
+fn floor_to_int(x: f64) -> i64 {
+    let t = x as i64;
+    t - ((t as f64) > x) as i64
+}
+
 /// Packs lattice coordinates (each < 2²¹) into one key.
 #[inline]
 fn pack(i: [u64; 3]) -> u64 {
@@ -967,7 +1283,12 @@ fn pack(i: [u64; 3]) -> u64 {
 const MIN_VERTICES_PER_CLUSTER: f64 = 1.25;
 
 /// Per-vertex |G(σᵢ) − G(2σᵢ)|, each Gaussian mean from [`smoothed_field`].
-fn fast_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64, cells_per_sigma: f64) -> Vec<[f64; 5]> {
+fn fast_scale_maps(
+    points: &[DVec3],
+    curvature: &[f64],
+    epsilon: f64,
+    cells_per_sigma: f64,
+) -> Vec<[f64; 5]> {
     // Visit vertices cell by cell of the coarsest lattice, so consecutive vertices mostly
     // share a cluster and the cluster table stays in cache.
     let coarsest = WIDTHS[7] * epsilon / cells_per_sigma;
@@ -976,7 +1297,14 @@ fn fast_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64, cells_per_
     let sorted_curvature: Vec<f64> = order.iter().map(|&i| curvature[i as usize]).collect();
     let fields: Vec<Vec<f64>> = WIDTHS
         .par_iter()
-        .map(|&k| smoothed_field(&sorted_points, &sorted_curvature, k * epsilon, cells_per_sigma))
+        .map(|&k| {
+            smoothed_field(
+                &sorted_points,
+                &sorted_curvature,
+                k * epsilon,
+                cells_per_sigma,
+            )
+        })
         .collect();
     let mut maps = vec![[0.0; 5]; points.len()];
     for (slot, &i) in order.iter().enumerate() {
@@ -989,19 +1317,30 @@ fn fast_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64, cells_per_
 /// size σ / `cells_per_sigma`, each cluster standing at its centroid with its vertex count
 /// as mass. G and ∇G are evaluated at each centroid over the clusters within 2σ, and
 /// extrapolated linearly to the cluster's vertices.
-fn smoothed_field(points: &[DVec3], curvature: &[f64], sigma: f64, cells_per_sigma: f64) -> Vec<f64> {
-    let h = sigma / cells_per_sigma;
+fn smoothed_field(
+    points: &[DVec3],
+    curvature: &[f64],
+    sigma: f64,
+    cells_per_sigma: f64,
+) -> Vec<f64> {
+    // Cells of at least 2⁻¹⁹ of the largest coordinate keep lattice indices inside the
+    // packed key (|index| < 2²⁰); only ε near its lower bound at the top quality needs it.
+    let largest = points
+        .iter()
+        .fold(0.0f64, |m, p| m.max(p.abs().max_element()));
+    let h = (sigma / cells_per_sigma).max(largest / (1u64 << 19) as f64);
     let reach = 2.0 * sigma;
-    let (lo, _) = bounds(points);
-    let mut cluster_of_key = KeyMap::with_capacity_and_hasher(points.len() / 8, Default::default());
+    let mut cluster_of_key = KeyMap::with_capacity_and_hasher(points.len() / 4, Default::default());
     let mut vertex_cluster = Vec::with_capacity(points.len());
     let mut count: Vec<f64> = Vec::new();
     let mut sum_c: Vec<f64> = Vec::new();
     let mut sum_p: Vec<DVec3> = Vec::new();
     let mut last = (u64::MAX, 0u32);
     for (&p, &c) in points.iter().zip(curvature) {
-        let f = (p - lo) / h;
-        let key = pack([f.x as u64, f.y as u64, f.z as u64]);
+        // Cells are centred on the frame's axes (edges at k·h), so flipping an axis, which
+        // the eigenvectors may do, maps the lattice onto itself.
+        let f = p / h;
+        let key = pack([f.x, f.y, f.z].map(|x| (floor_to_int(x) + LATTICE_OFFSET) as u64));
         let id = if key == last.0 {
             last.1
         } else {
@@ -1027,27 +1366,81 @@ fn smoothed_field(points: &[DVec3], curvature: &[f64], sigma: f64, cells_per_sig
             cutoff2: reach * reach,
         };
         let grid = Grid::new(points, reach / 2.0);
-        let ones = vec![1.0; points.len()];
-        let sources = Sources::new(&grid, points, &ones, curvature);
+        let sources = Sources::new(&grid, points, curvature);
         return evaluate(&grid, &sources, &grid, points, reach, &kernel);
     }
     let centroids: Vec<DVec3> = sum_p.iter().zip(&count).map(|(&s, &m)| s / m).collect();
+    // Second pass, about the centroids (not the origin, which would cancel
+    // catastrophically): the curvature moment and the spread.
+    let clusters = count.len();
+    let mut curvature_moment = vec![DVec3::ZERO; clusters];
+    let mut spread2 = vec![0.0f64; clusters];
+    for ((&p, &c), &id) in points.iter().zip(curvature).zip(&vertex_cluster) {
+        let id = id as usize;
+        let d = p - centroids[id];
+        curvature_moment[id] += d * (c - sum_c[id] / count[id]);
+        spread2[id] += d.length_squared();
+    }
+    // A cluster is a surface patch: its variance along a tangent direction is half the
+    // total, and a uniform spread of variance v has half-width √(3v).
+    let half_width = |i: usize| (1.5 * spread2[i] / count[i]).sqrt();
+    // Beyond cutoff + max(a, h/2) a cluster contributes nothing, not even flux.
+    let reach_of = |i: usize| reach + half_width(i).max(0.5 * h);
+    let search = (0..clusters).map(reach_of).fold(reach, f64::max);
+    let grid = Grid::new(&centroids, search / 2.0);
+    let sources = Sources::new(&grid, &centroids, &sum_c);
+    let shape = ClusterShape {
+        reach2: grid
+            .order
+            .iter()
+            .map(|&i| reach_of(i as usize).powi(2))
+            .collect(),
+        packed: grid
+            .order
+            .iter()
+            .map(|&i| {
+                let i = i as usize;
+                let (c, m) = (centroids[i], curvature_moment[i]);
+                let a = half_width(i);
+                [
+                    c.x,
+                    c.y,
+                    c.z,
+                    count[i],
+                    sum_c[i],
+                    m.x,
+                    m.y,
+                    m.z,
+                    0.5 / a.max(1e-300),
+                    0.5 / a.max(0.5 * h),
+                ]
+            })
+            .collect(),
+    };
     let kernel = GradientKernel {
         inv_two_sigma2: 1.0 / (2.0 * sigma * sigma),
         inv_sigma2: 1.0 / (sigma * sigma),
-        cutoff2: reach * reach,
+        cutoff: reach,
+        reach2: search * search,
+        shape: &shape,
     };
-    let grid = Grid::new(&centroids, reach / 2.0);
-    let sources = Sources::new(&grid, &centroids, &count, &sum_c);
-    let at_centroids = evaluate(&grid, &sources, &grid, &centroids, reach, &kernel);
+    let at_centroids = evaluate(&grid, &sources, &grid, &centroids, search, &kernel);
     let extrapolate = |(&p, &cluster): (&DVec3, &u32)| {
         let (g, grad) = at_centroids[cluster as usize];
         let d = p - centroids[cluster as usize];
         g + grad[0] * d.x + grad[1] * d.y + grad[2] * d.z
     };
     if points.len() >= PARALLEL_MIN {
-        points.par_iter().zip(&vertex_cluster).map(extrapolate).collect()
+        points
+            .par_iter()
+            .zip(&vertex_cluster)
+            .map(extrapolate)
+            .collect()
     } else {
-        points.iter().zip(&vertex_cluster).map(extrapolate).collect()
+        points
+            .iter()
+            .zip(&vertex_cluster)
+            .map(extrapolate)
+            .collect()
     }
 }

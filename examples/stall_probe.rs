@@ -1,0 +1,230 @@
+//! Does analysing a big mesh stall the app? Headless, no GPU:
+//!
+//! ```sh
+//! cargo run --release --example stall_probe
+//! ```
+//!
+//! A torus of 524 288 vertices (1 048 576 triangles), built in code, is drawn with
+//! [`SaliencyHighlight`], so the plugin snapshots it, computes curvature and saliency on
+//! the async compute pool and inserts the attributes. Frames are paced at 60 Hz, as a
+//! vsynced game would be; a frame's time is the time spent in `App::update` (the main
+//! schedule: this app has no render sub-app).
+//!
+//! The last line reads
+//! `stall: idle_max_ms=<A> analysing_max_ms=<B> analysis_ms=<C> frames=<N>`:
+//! the worst frame while idle (before the style is attached and after the analysis), the
+//! worst frame while the analysis ran, the analysis wall time (style attached → ready
+//! message) and the frames run meanwhile. The probe passes when B < C / 4, B ≤ 3 A and
+//! N ≥ 10; it exits with status 1 otherwise.
+//!
+//! `--screenshot <PNG>` is accepted for consistency with the other examples; this probe
+//! renders nothing, so it only prints a note.
+
+use std::time::{Duration, Instant};
+
+use bevy::asset::RenderAssetUsages;
+use bevy::mesh::{Indices, MeshPlugin, PrimitiveTopology};
+use bevy::prelude::*;
+use bevy_xtoon::XToonPlugin;
+use bevy_xtoon::analysis::{AnalysisStatus, MeshAnalysisMessage, MeshAnalysisRegistry};
+use bevy_xtoon::geometry::shapes;
+use bevy_xtoon::style::SaliencyHighlight;
+
+const FRAME: Duration = Duration::from_micros(16_667);
+const WARMUP_FRAMES: usize = 60;
+const IDLE_FRAMES: usize = 240;
+const TIMEOUT: Duration = Duration::from_secs(600);
+
+#[derive(Resource, Default)]
+struct Outcome(Option<MeshAnalysisMessage>);
+
+fn watch(mut reader: MessageReader<MeshAnalysisMessage>, mut outcome: ResMut<Outcome>) {
+    if let Some(message) = reader.read().last() {
+        outcome.0 = Some(message.clone());
+    }
+}
+
+/// Runs one paced frame; returns its `App::update` time.
+fn frame(app: &mut App) -> Duration {
+    let start = Instant::now();
+    app.update();
+    let spent = start.elapsed();
+    if let Some(rest) = FRAME.checked_sub(spent) {
+        std::thread::sleep(rest);
+    }
+    spent
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Median, 90th and 99th percentile of sorted frame times.
+fn percentiles(sorted: &[Duration]) -> String {
+    let at = |q: f64| ms(sorted[((sorted.len() - 1) as f64 * q).round() as usize]);
+    format!(
+        "p50 {:.3} ms, p90 {:.3} ms, p99 {:.3} ms",
+        at(0.5),
+        at(0.9),
+        at(0.99)
+    )
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "--screenshot" => match args.next() {
+                Some(path) => println!(
+                    "note: stall_probe is headless and renders nothing; --screenshot {path} ignored"
+                ),
+                None => {
+                    eprintln!("--screenshot needs a PNG path");
+                    std::process::exit(2);
+                }
+            },
+            other => {
+                eprintln!("unknown argument `{other}`; usage: stall_probe [--screenshot <PNG>]");
+                std::process::exit(2);
+            }
+        }
+    }
+
+    let built = Instant::now();
+    let torus = shapes::torus(1.0, 0.4, 1024, 512);
+    let mesh = Mesh::new(
+        PrimitiveTopology::TriangleList,
+        RenderAssetUsages::default(),
+    )
+    .with_inserted_attribute(
+        Mesh::ATTRIBUTE_POSITION,
+        torus
+            .positions
+            .iter()
+            .map(|p| p.to_array())
+            .collect::<Vec<_>>(),
+    )
+    .with_inserted_indices(Indices::U32(torus.indices.clone()));
+    println!(
+        "mesh: {} vertices, {} triangles (built in {:.0} ms)",
+        torus.positions.len(),
+        torus.indices.len() / 3,
+        ms(built.elapsed())
+    );
+
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, AssetPlugin::default(), MeshPlugin))
+        .add_plugins(XToonPlugin::default())
+        .init_resource::<Outcome>()
+        .add_systems(Last, watch);
+    let handle = app.world_mut().resource_mut::<Assets<Mesh>>().add(mesh);
+    let entity = app.world_mut().spawn(Mesh3d(handle.clone())).id();
+
+    for _ in 0..WARMUP_FRAMES {
+        frame(&mut app);
+    }
+    let mut idle_max = Duration::ZERO;
+    let mut idle_times = Vec::with_capacity(IDLE_FRAMES);
+    for _ in 0..IDLE_FRAMES {
+        let spent = frame(&mut app);
+        idle_times.push(spent);
+        idle_max = idle_max.max(spent);
+    }
+    idle_times.sort();
+    let idle_before = idle_max;
+
+    app.world_mut()
+        .entity_mut(entity)
+        .insert(SaliencyHighlight::default());
+    let started = Instant::now();
+    let mut analysing_max = Duration::ZERO;
+    let mut frames = 0usize;
+    let mut snapshot_frames = 0usize;
+    let mut analysing_times = Vec::new();
+    // Worst frame per stage the frame started in: attach, snapshot, task, insert.
+    let mut stage_max = [Duration::ZERO; 4];
+    let mut stage = 0;
+    let outcome = loop {
+        let spent = frame(&mut app);
+        analysing_max = analysing_max.max(spent);
+        analysing_times.push(spent);
+        frames += 1;
+        if let Some(message) = app.world_mut().resource_mut::<Outcome>().0.take() {
+            stage_max[3] = stage_max[3].max(spent);
+            break Some((message, started.elapsed()));
+        }
+        stage_max[stage] = stage_max[stage].max(spent);
+        stage = match app
+            .world()
+            .resource::<MeshAnalysisRegistry>()
+            .status(handle.id())
+        {
+            Some(AnalysisStatus::Snapshot) => {
+                snapshot_frames += 1;
+                1
+            }
+            Some(AnalysisStatus::Running) => 2,
+            _ => stage,
+        };
+        if started.elapsed() > TIMEOUT {
+            break None;
+        }
+    };
+    let Some((message, analysis)) = outcome else {
+        eprintln!("the analysis did not finish within {TIMEOUT:?}");
+        std::process::exit(1);
+    };
+    let task_time = match &message {
+        MeshAnalysisMessage::Ready { elapsed, .. } => *elapsed,
+        MeshAnalysisMessage::Failed { error, .. } => {
+            eprintln!("the analysis failed: {error}");
+            std::process::exit(1);
+        }
+    };
+
+    let mut idle_after = Duration::ZERO;
+    for _ in 0..IDLE_FRAMES {
+        idle_after = idle_after.max(frame(&mut app));
+    }
+    idle_max = idle_max.max(idle_after);
+
+    println!(
+        "idle: worst frame {:.3} ms before ({}), {:.3} ms after the analysis",
+        ms(idle_before),
+        percentiles(&idle_times),
+        ms(idle_after)
+    );
+    analysing_times.sort();
+    println!(
+        "analysis: {:.0} ms wall ({:.0} ms in the task, {} snapshot frames), {} frames, worst {:.3} ms ({})",
+        ms(analysis),
+        ms(task_time),
+        snapshot_frames,
+        frames,
+        ms(analysing_max),
+        percentiles(&analysing_times)
+    );
+    println!(
+        "worst frame by stage: attach {:.3} ms, snapshot {:.3} ms, task running {:.3} ms, insert {:.3} ms",
+        ms(stage_max[0]),
+        ms(stage_max[1]),
+        ms(stage_max[2]),
+        ms(stage_max[3])
+    );
+    let quarter = analysing_max < analysis / 4;
+    let relative = analysing_max <= idle_max * 3;
+    let enough = frames >= 10;
+    println!(
+        "criteria: worst < analysis/4: {quarter}; worst <= 3 x idle: {relative}; >= 10 frames: {enough}"
+    );
+    println!(
+        "stall: idle_max_ms={:.3} analysing_max_ms={:.3} analysis_ms={:.1} frames={}",
+        ms(idle_max),
+        ms(analysing_max),
+        ms(analysis),
+        frames
+    );
+    if !(quarter && relative && enough) {
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,189 @@
+//! [`XToonPlugin`]: the material, the style components and the geometry analysis in one
+//! plugin.
+//!
+//! ```no_run
+//! use bevy::prelude::*;
+//! use bevy_xtoon::prelude::*;
+//!
+//! fn main() {
+//!     App::new()
+//!         .add_plugins((DefaultPlugins.set(xtoon_gltf_plugin()), XToonPlugin::default()))
+//!         .add_systems(Startup, setup)
+//!         .run();
+//! }
+//!
+//! fn setup(mut commands: Commands, assets: Res<AssetServer>) {
+//!     commands.spawn((
+//!         WorldAssetRoot(assets.load(GltfAssetLabel::Scene(0).from_asset("models/bunny.glb"))),
+//!         SaliencyHighlight::default(),
+//!     ));
+//! }
+//! ```
+//!
+//! Add it after Bevy's own plugins (`DefaultPlugins`, or `MinimalPlugins` with
+//! `AssetPlugin` and `MeshPlugin` when headless): it looks at what they registered.
+//!
+//! Headless apps: without a render plugin (no `Shader` asset type) the material plugin is
+//! not added, because its shader registration needs the render plugin's asset types; the
+//! plugin then only registers the [`XToonMaterial`] asset, so styles still produce
+//! materials and the analysis still runs (the test-suite runs that way). With the render
+//! plugin but no GPU (no render sub-app) the material plugin is added and its render
+//! parts stay off, as Bevy's `MaterialPlugin` skips them without a `RenderApp`.
+
+use std::time::Duration;
+
+use bevy::asset::AssetEventSystems;
+use bevy::gltf::GltfPlugin;
+use bevy::prelude::*;
+use bevy::shader::Shader;
+
+use crate::analysis::{
+    AnalysisSettings, AnalysisStats, GeometryNeeds, MeshAnalysisMessage, MeshAnalysisRegistry,
+    RequestMeshAnalysis, run_analysis,
+};
+use crate::bake::has_xtoon_attributes;
+use crate::geometry::{CurvatureMethod, CurvatureNormalization, SaliencyMode, SaliencyOptions};
+use crate::material::{XToonMaterial, XToonMaterialPlugin};
+use crate::style::{
+    CurvatureSilhouette, DebugQuantity, DepthScale, GeometryDebugView, GradationTone, OutFocusing,
+    PlainToon, SaliencyHighlight, ScreenTone, StyleMaterials, TonePattern, ToneVolumeLibrary,
+    XToonBacklight, XToonDepth, XToonHighlight, finish_tone_volumes, sync_styles,
+    tone_volumes_building,
+};
+use crate::volume::ToneVolumePlugin;
+
+/// The plugin's system sets, in `PostUpdate` before Bevy's `AssetEventSystems` (so the
+/// mesh and material changes they make reach the render world in the same frame).
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum XToonSystems {
+    /// Style components → materials and analysis registrations.
+    Styles,
+    /// Mesh snapshots, analysis tasks and attribute inserts.
+    Analysis,
+}
+
+/// Adds [`XToonMaterial`], the style components of [`crate::style`] and the geometry
+/// analysis of [`crate::analysis`]. See the module documentation for the set-up.
+#[derive(Clone, Debug, Default)]
+pub struct XToonPlugin {
+    /// Initial value of the [`AnalysisSettings`] resource.
+    pub analysis: AnalysisSettings,
+}
+
+impl XToonPlugin {
+    /// Exact or fast saliency (fast by default).
+    pub fn with_saliency_mode(mut self, mode: SaliencyMode) -> Self {
+        self.analysis.options.saliency.mode = mode;
+        self
+    }
+
+    /// All saliency parameters.
+    pub fn with_saliency(mut self, options: SaliencyOptions) -> Self {
+        self.analysis.options.saliency = options;
+        self
+    }
+
+    /// The curvature estimator.
+    pub fn with_curvature_method(mut self, method: CurvatureMethod) -> Self {
+        self.analysis.options.curvature_method = method;
+        self
+    }
+
+    /// How curvature maps to `[0, 1]`.
+    pub fn with_curvature_normalization(mut self, normalization: CurvatureNormalization) -> Self {
+        self.analysis.options.curvature_normalization = normalization;
+        self
+    }
+
+    /// Whether meshes are analysed as soon as a style needs them (on by default).
+    pub fn with_automatic_analysis(mut self, automatic: bool) -> Self {
+        self.analysis.automatic = automatic;
+        self
+    }
+
+    /// Main-thread time per frame for copying mesh data to analysis tasks.
+    pub fn with_snapshot_budget(mut self, budget: Duration) -> Self {
+        self.analysis.snapshot_budget = budget;
+        self
+    }
+
+    /// Threads of the analysis's own pool (`None`: rayon's global pool).
+    pub fn with_analysis_threads(mut self, threads: Option<usize>) -> Self {
+        self.analysis.threads = threads;
+        self
+    }
+}
+
+impl Plugin for XToonPlugin {
+    fn build(&self, app: &mut App) {
+        if !app.world().contains_resource::<AssetServer>() {
+            error!("XToonPlugin needs AssetPlugin (part of DefaultPlugins); it is not added");
+            return;
+        }
+        if !app.world().contains_resource::<Assets<Mesh>>() {
+            error!("XToonPlugin needs MeshPlugin (part of DefaultPlugins); it is not added");
+            return;
+        }
+        if !app.world().contains_resource::<Assets<Image>>() {
+            // Headless apps without ImagePlugin still need somewhere to keep tone volumes.
+            app.init_asset::<Image>();
+        }
+        if app.world().contains_resource::<Assets<Shader>>() {
+            if !app.is_plugin_added::<XToonMaterialPlugin>() {
+                app.add_plugins(XToonMaterialPlugin);
+            }
+        } else if !app.world().contains_resource::<Assets<XToonMaterial>>() {
+            app.init_asset::<XToonMaterial>();
+        }
+        if !app.is_plugin_added::<ToneVolumePlugin>() {
+            app.add_plugins(ToneVolumePlugin);
+        }
+        if let Some(gltf) = app.get_added_plugins::<GltfPlugin>().first()
+            && !has_xtoon_attributes(gltf)
+        {
+            warn!(
+                "bevy_xtoon: GltfPlugin does not know the _CURVATURE/_SALIENCY attributes, so \
+                 baked files are analysed again; use DefaultPlugins.set(bevy_xtoon::bake::xtoon_gltf_plugin())"
+            );
+        }
+
+        app.insert_resource(self.analysis.clone())
+            .init_resource::<MeshAnalysisRegistry>()
+            .init_resource::<AnalysisStats>()
+            .init_resource::<StyleMaterials>()
+            .init_resource::<ToneVolumeLibrary>()
+            .add_message::<MeshAnalysisMessage>()
+            .add_message::<RequestMeshAnalysis>()
+            .register_type::<GeometryNeeds>()
+            .register_type::<SaliencyHighlight>()
+            .register_type::<CurvatureSilhouette>()
+            .register_type::<ScreenTone>()
+            .register_type::<TonePattern>()
+            .register_type::<GradationTone>()
+            .register_type::<OutFocusing>()
+            .register_type::<PlainToon>()
+            .register_type::<XToonDepth>()
+            .register_type::<DepthScale>()
+            .register_type::<XToonBacklight>()
+            .register_type::<XToonHighlight>()
+            .register_type::<GeometryDebugView>()
+            .register_type::<DebugQuantity>()
+            .configure_sets(
+                PostUpdate,
+                (XToonSystems::Styles, XToonSystems::Analysis)
+                    .chain()
+                    .before(AssetEventSystems),
+            )
+            .add_systems(
+                PostUpdate,
+                (
+                    (
+                        sync_styles,
+                        finish_tone_volumes.run_if(tone_volumes_building),
+                    )
+                        .in_set(XToonSystems::Styles),
+                    run_analysis.in_set(XToonSystems::Analysis),
+                ),
+            );
+    }
+}

@@ -1,0 +1,14 @@
+//! The types most apps need: `use bevy_xtoon::prelude::*;`.
+
+pub use crate::analysis::{
+    AnalysisSettings, AnalysisStats, GeometryNeeds, MeshAnalysisMessage, RequestMeshAnalysis,
+};
+pub use crate::bake::{GltfXToonAttributes, xtoon_gltf_plugin};
+pub use crate::material::{XToonMaterial, XToonMaterialPlugin};
+pub use crate::plugin::{XToonPlugin, XToonSystems};
+pub use crate::style::{
+    CurvatureSilhouette, DebugQuantity, DepthScale, GeometryDebugView, GradationTone, OutFocusing,
+    PlainToon, SaliencyHighlight, ScreenTone, TonePattern, XToonBacklight, XToonDepth,
+    XToonHighlight, XToonStyle,
+};
+pub use crate::volume::Preset;

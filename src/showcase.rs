@@ -1,0 +1,575 @@
+//! Scenes for the examples and `xtoon render`: styles by name, meshes built in code or read
+//! from files, an orbit camera, on-screen help and headless stills.
+//!
+//! Every example runs through [`run_example`]: with `--screenshot <PNG>` it renders one
+//! frame offscreen (after the geometry analysis has finished) and exits, otherwise it opens a
+//! window with an orbit camera.
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::time::{Duration, Instant};
+
+use bevy::asset::RenderAssetUsages;
+use bevy::ecs::system::EntityCommands;
+#[cfg(feature = "viewer")]
+use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
+use bevy::mesh::{Indices, PrimitiveTopology};
+use bevy::prelude::*;
+
+use crate::analysis::MeshAnalysisRegistry;
+use crate::geometry::SurfaceMesh;
+use crate::plugin::XToonPlugin;
+use crate::render_capture::{CaptureError, HeadlessRenderer};
+use crate::style::{
+    CurvatureSilhouette, DebugQuantity, GeometryDebugView, GradationTone, OutFocusing,
+    PlainToon, SaliencyHighlight, ScreenTone, ToneVolumeLibrary, XToonBacklight, XToonDepth,
+    XToonHighlight,
+};
+
+/// Every style by the name `xtoon render --style` and the examples use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum StyleName {
+    /// [`PlainToon`].
+    Toon,
+    /// [`XToonDepth`].
+    XToonDepth,
+    /// [`XToonBacklight`].
+    XToonBacklight,
+    /// [`XToonHighlight`].
+    XToonHighlight,
+    /// [`SaliencyHighlight`].
+    SaliencyHighlight,
+    /// [`CurvatureSilhouette`].
+    CurvatureSilhouette,
+    /// [`ScreenTone`].
+    ScreenTone,
+    /// [`GradationTone`].
+    Gradation,
+    /// [`OutFocusing`].
+    OutFocus,
+    /// [`GeometryDebugView`] of curvature.
+    DebugCurvature,
+    /// [`GeometryDebugView`] of saliency.
+    DebugSaliency,
+}
+
+impl StyleName {
+    /// All styles, in the order the gallery shows them.
+    pub const ALL: [StyleName; 11] = [
+        StyleName::Toon,
+        StyleName::XToonDepth,
+        StyleName::XToonBacklight,
+        StyleName::XToonHighlight,
+        StyleName::SaliencyHighlight,
+        StyleName::CurvatureSilhouette,
+        StyleName::ScreenTone,
+        StyleName::Gradation,
+        StyleName::OutFocus,
+        StyleName::DebugCurvature,
+        StyleName::DebugSaliency,
+    ];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            StyleName::Toon => "toon",
+            StyleName::XToonDepth => "xtoon-depth",
+            StyleName::XToonBacklight => "xtoon-backlight",
+            StyleName::XToonHighlight => "xtoon-highlight",
+            StyleName::SaliencyHighlight => "saliency-highlight",
+            StyleName::CurvatureSilhouette => "curvature-silhouette",
+            StyleName::ScreenTone => "screen-tone",
+            StyleName::Gradation => "gradation",
+            StyleName::OutFocus => "out-focus",
+            StyleName::DebugCurvature => "debug-curvature",
+            StyleName::DebugSaliency => "debug-saliency",
+        }
+    }
+
+    /// Inserts this style's component (with `volume` as its tone volume, if given).
+    pub fn insert(self, entity: &mut EntityCommands, volume: Option<Handle<Image>>) {
+        match self {
+            StyleName::Toon => entity.insert(PlainToon {
+                tone_volume: volume,
+                ..default()
+            }),
+            StyleName::XToonDepth => entity.insert(XToonDepth {
+                tone_volume: volume,
+                ..default()
+            }),
+            StyleName::XToonBacklight => entity.insert(XToonBacklight {
+                tone_volume: volume,
+                ..default()
+            }),
+            StyleName::XToonHighlight => entity.insert(XToonHighlight {
+                tone_volume: volume,
+                ..default()
+            }),
+            StyleName::SaliencyHighlight => entity.insert(SaliencyHighlight {
+                tone_volume: volume,
+                ..default()
+            }),
+            StyleName::CurvatureSilhouette => entity.insert(CurvatureSilhouette {
+                tone_volume: volume,
+                ..default()
+            }),
+            StyleName::ScreenTone => entity.insert(ScreenTone {
+                tone_volume: volume,
+                ..default()
+            }),
+            StyleName::Gradation => entity.insert(GradationTone {
+                tone_volume: volume,
+                ..default()
+            }),
+            StyleName::OutFocus => entity.insert(OutFocusing {
+                tone_volume: volume,
+                ..default()
+            }),
+            StyleName::DebugCurvature => entity.insert(GeometryDebugView {
+                tone_volume: volume,
+                ..GeometryDebugView::new(DebugQuantity::Curvature)
+            }),
+            StyleName::DebugSaliency => entity.insert(GeometryDebugView {
+                tone_volume: volume,
+                ..GeometryDebugView::new(DebugQuantity::Saliency)
+            }),
+        };
+    }
+
+    /// Removes every style component, so another can be inserted.
+    pub fn remove_all(entity: &mut EntityCommands) {
+        entity.remove::<(
+            PlainToon,
+            XToonDepth,
+            XToonBacklight,
+            XToonHighlight,
+            SaliencyHighlight,
+            CurvatureSilhouette,
+            ScreenTone,
+            GradationTone,
+            OutFocusing,
+            GeometryDebugView,
+        )>();
+    }
+}
+
+impl FromStr for StyleName {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        StyleName::ALL
+            .into_iter()
+            .find(|style| style.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = StyleName::ALL.iter().map(|s| s.name()).collect();
+                format!("unknown style `{s}` (expected one of: {})", names.join(", "))
+            })
+    }
+}
+
+/// A Bevy mesh from positions and a triangle list, with smooth normals that ignore seams
+/// (computed on the welded surface, so a UV seam or a triangle soup still shades smoothly).
+/// Falls back to flat face normals when the geometry cannot be analysed.
+pub fn mesh_from_triangles(positions: &[Vec3], indices: &[u32]) -> Mesh {
+    let normals: Vec<[f32; 3]> = match SurfaceMesh::new(positions, indices) {
+        Ok(surface) => surface
+            .scatter(surface.normals())
+            .iter()
+            .map(|n| n.as_vec3().to_array())
+            .collect(),
+        Err(_) => vec![[0.0, 1.0, 0.0]; positions.len()],
+    };
+    Mesh::new(PrimitiveTopology::TriangleList, RenderAssetUsages::default())
+        .with_inserted_attribute(
+            Mesh::ATTRIBUTE_POSITION,
+            positions.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+        )
+        .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
+        .with_inserted_indices(Indices::U32(indices.to_vec()))
+}
+
+/// Loads a mesh file (OBJ, PLY, STL, glTF) into a Bevy mesh, centred at the origin and scaled
+/// to a bounding-box diagonal of 2.
+pub fn load_mesh_file(path: &Path) -> Result<Mesh, String> {
+    let loaded = crate::io::load_mesh(path).map_err(|e| e.to_string())?;
+    let (min, max) = loaded.positions.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let center = (min + max) * 0.5;
+    let scale = 2.0 / (max - min).length().max(f32::MIN_POSITIVE);
+    let positions: Vec<Vec3> = loaded
+        .positions
+        .iter()
+        .map(|p| (*p - center) * scale)
+        .collect();
+    Ok(mesh_from_triangles(&positions, &loaded.indices))
+}
+
+/// What every example accepts on its command line.
+#[derive(Clone, Debug, Default)]
+pub struct ExampleArgs {
+    /// `--screenshot <PNG>`: render offscreen, save, exit.
+    pub screenshot: Option<PathBuf>,
+    /// `--size WxH` of the screenshot (default 960×540).
+    pub size: UVec2,
+    /// Remaining positional arguments (e.g. a mesh path).
+    pub positional: Vec<String>,
+}
+
+impl ExampleArgs {
+    /// Parses `std::env::args`, exiting with a message on a bad argument.
+    pub fn from_env() -> Self {
+        match Self::parse(std::env::args().skip(1)) {
+            Ok(args) => args,
+            Err(message) => {
+                eprintln!("{message}");
+                std::process::exit(2);
+            }
+        }
+    }
+
+    /// Parses an argument list.
+    pub fn parse(args: impl IntoIterator<Item = String>) -> Result<Self, String> {
+        let mut out = ExampleArgs {
+            size: UVec2::new(960, 540),
+            ..default()
+        };
+        let mut it = args.into_iter();
+        while let Some(arg) = it.next() {
+            match arg.as_str() {
+                "--screenshot" => {
+                    out.screenshot = Some(it.next().ok_or("--screenshot needs a PNG path")?.into())
+                }
+                "--size" => out.size = parse_size(&it.next().ok_or("--size needs WxH")?)?,
+                other if other.starts_with("--") => return Err(format!("unknown option {other}")),
+                other => out.positional.push(other.to_string()),
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Parses `WxH`, e.g. `800x600`.
+pub fn parse_size(text: &str) -> Result<UVec2, String> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("size `{text}` is not WxH"))?;
+    let parse = |s: &str| {
+        s.parse::<u32>()
+            .ok()
+            .filter(|v| (16..=8192).contains(v))
+            .ok_or_else(|| format!("size `{text}`: each side must be 16 to 8192 pixels"))
+    };
+    Ok(UVec2::new(parse(w)?, parse(h)?))
+}
+
+/// Where the example's camera starts.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraStart {
+    /// Camera position.
+    pub eye: Vec3,
+    /// Point it looks at (and orbits around).
+    pub target: Vec3,
+}
+
+impl Default for CameraStart {
+    fn default() -> Self {
+        CameraStart {
+            eye: Vec3::new(0.0, 0.6, 4.0),
+            target: Vec3::ZERO,
+        }
+    }
+}
+
+/// Marks the camera that [`OrbitCameraPlugin`] drives.
+#[derive(Component, Clone, Copy, Debug)]
+pub struct OrbitCamera {
+    /// Point it orbits around.
+    pub target: Vec3,
+    /// Distance to the target.
+    pub radius: f32,
+    /// Rotation about +y, radians.
+    pub yaw: f32,
+    /// Elevation, radians.
+    pub pitch: f32,
+}
+
+impl OrbitCamera {
+    /// The orbit that places the camera at `start.eye`.
+    pub fn from_start(start: CameraStart) -> Self {
+        let offset = start.eye - start.target;
+        let radius = offset.length().max(1e-3);
+        OrbitCamera {
+            target: start.target,
+            radius,
+            yaw: offset.x.atan2(offset.z),
+            pitch: (offset.y / radius).clamp(-1.0, 1.0).asin(),
+        }
+    }
+
+    /// The camera transform of this orbit.
+    pub fn transform(&self) -> Transform {
+        let rotation = Quat::from_euler(EulerRot::YXZ, self.yaw, -self.pitch, 0.0);
+        let eye = self.target + rotation * Vec3::new(0.0, 0.0, self.radius);
+        Transform::from_translation(eye).looking_at(self.target, Vec3::Y)
+    }
+}
+
+/// Left-drag orbits, the wheel zooms.
+#[cfg(feature = "viewer")]
+pub struct OrbitCameraPlugin;
+
+#[cfg(feature = "viewer")]
+impl Plugin for OrbitCameraPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(Update, orbit_camera);
+    }
+}
+
+#[cfg(feature = "viewer")]
+fn orbit_camera(
+    buttons: Res<ButtonInput<MouseButton>>,
+    motion: Res<AccumulatedMouseMotion>,
+    scroll: Res<AccumulatedMouseScroll>,
+    mut cameras: Query<(&mut OrbitCamera, &mut Transform)>,
+) {
+    for (mut orbit, mut transform) in &mut cameras {
+        let mut changed = false;
+        if buttons.pressed(MouseButton::Left) && motion.delta != Vec2::ZERO {
+            orbit.yaw -= motion.delta.x * 0.005;
+            orbit.pitch = (orbit.pitch + motion.delta.y * 0.005).clamp(-1.5, 1.5);
+            changed = true;
+        }
+        if scroll.delta.y != 0.0 {
+            orbit.radius = (orbit.radius * (1.0 - 0.1 * scroll.delta.y.signum())).clamp(0.5, 50.0);
+            changed = true;
+        }
+        if changed {
+            *transform = orbit.transform();
+        }
+    }
+}
+
+/// The light every example scene uses: a shadow-casting sun from the upper left front.
+pub fn spawn_sun(commands: &mut Commands) {
+    commands.spawn((
+        DirectionalLight {
+            illuminance: 8_000.0,
+            shadow_maps_enabled: true,
+            ..default()
+        },
+        Transform::from_xyz(-3.0, 5.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
+    ));
+}
+
+/// Marks the on-screen help text.
+#[cfg(feature = "viewer")]
+#[derive(Component)]
+pub struct HelpText;
+
+/// Why a still could not be rendered.
+#[derive(Debug, thiserror::Error)]
+pub enum StillError {
+    /// Rendering failed (no adapter, a pipeline or wgpu error, ...).
+    #[error(transparent)]
+    Capture(#[from] CaptureError),
+    /// The geometry analysis did not finish in time.
+    #[error("the geometry analysis did not finish within {0:?}")]
+    AnalysisTimeout(Duration),
+}
+
+/// How long a still waits for analysis before giving up.
+const ANALYSIS_TIMEOUT: Duration = Duration::from_secs(600);
+
+/// Renders one frame offscreen at `size` after `setup` has built the scene and every mesh's
+/// analysis has finished, and saves it as PNG.
+///
+/// `setup` adds systems or resources to the app (e.g. a `Startup` system spawning the scene);
+/// the camera is spawned here, at `camera`.
+pub fn render_still(
+    size: UVec2,
+    camera: CameraStart,
+    out: &Path,
+    setup: impl FnOnce(&mut App),
+) -> Result<(), StillError> {
+    let mut renderer = HeadlessRenderer::with_setup(|app| {
+        app.add_plugins(XToonPlugin::default());
+        setup(app);
+    })?;
+    let target = renderer.add_render_target(size.x, size.y);
+    renderer.world_mut().spawn((
+        Camera3d::default(),
+        Msaa::Sample4,
+        HeadlessRenderer::target(&target),
+        OrbitCamera::from_start(camera).transform(),
+    ));
+    // Let Startup run and styles register their meshes, then wait for the analysis.
+    let start = Instant::now();
+    let mut idle_frames = 0;
+    while idle_frames < 3 {
+        renderer.update();
+        let world = renderer.world_mut();
+        let in_flight = world.resource::<MeshAnalysisRegistry>().in_flight();
+        let building = world.resource::<ToneVolumeLibrary>().is_building();
+        let unstyled = unstyled_meshes(world);
+        idle_frames = if in_flight == 0 && !building && unstyled == 0 && tone_volumes_present(world)
+        {
+            idle_frames + 1
+        } else {
+            0
+        };
+        if start.elapsed() > ANALYSIS_TIMEOUT {
+            return Err(StillError::AnalysisTimeout(ANALYSIS_TIMEOUT));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let frame = renderer.capture(&target)?;
+    frame.save_png(out)?;
+    Ok(())
+}
+
+/// `xtoon render`: renders the mesh file at `mesh_path` (centred, scaled to a 2-unit
+/// diagonal, seen from +z) in `style` and saves a PNG. `volume` is a tone-volume file
+/// (`.tone` descriptor or slice image) that replaces the style's preset.
+pub fn render_mesh_file(
+    mesh_path: &Path,
+    style: StyleName,
+    out: &Path,
+    size: UVec2,
+    volume: Option<&Path>,
+) -> Result<(), String> {
+    let mesh = load_mesh_file(mesh_path)?;
+    let volume = match volume {
+        Some(path) => Some(
+            crate::volume::ToneVolume::load(path)
+                .map_err(|e| e.to_string())?
+                .to_image(),
+        ),
+        None => None,
+    };
+    let camera = CameraStart {
+        eye: Vec3::new(0.0, 0.35, 3.1),
+        target: Vec3::ZERO,
+    };
+    render_still(size, camera, out, move |app| {
+        app.add_systems(
+            Startup,
+            move |mut commands: Commands,
+                  mut meshes: ResMut<Assets<Mesh>>,
+                  mut images: ResMut<Assets<Image>>| {
+                let volume = volume.clone().map(|image| images.add(image));
+                let mut entity = commands.spawn(Mesh3d(meshes.add(mesh.clone())));
+                style.insert(&mut entity, volume);
+                spawn_sun(&mut commands);
+            },
+        );
+    })
+    .map_err(|e| format!("{}: {e}", mesh_path.display()))
+}
+
+/// Meshes with a style component that has not been applied yet (its material waits for a
+/// tone volume, or the style systems have not run).
+fn unstyled_meshes(world: &mut World) -> usize {
+    let mut query = world.query_filtered::<(), (
+        With<Mesh3d>,
+        Without<crate::style::AppliedStyle>,
+        Or<(
+            With<PlainToon>,
+            With<XToonDepth>,
+            With<XToonBacklight>,
+            With<XToonHighlight>,
+            With<SaliencyHighlight>,
+            With<CurvatureSilhouette>,
+            With<ScreenTone>,
+            With<GradationTone>,
+            With<OutFocusing>,
+            With<GeometryDebugView>,
+        )>,
+    )>();
+    query.iter(world).count()
+}
+
+/// Whether every material's tone volume is in `Assets<Image>` (or failed to load), so a still
+/// does not catch a volume that the asset server is still reading.
+fn tone_volumes_present(world: &World) -> bool {
+    let (Some(materials), Some(images), Some(server)) = (
+        world.get_resource::<Assets<crate::material::XToonMaterial>>(),
+        world.get_resource::<Assets<Image>>(),
+        world.get_resource::<AssetServer>(),
+    ) else {
+        return true;
+    };
+    materials.iter().all(|(_, material)| {
+        let id = material.tone_volume.id();
+        images.contains(id) || server.load_state(id).is_failed()
+    })
+}
+
+/// Runs an example: a window with an orbit camera and `help` on screen, or, with
+/// `--screenshot`, one offscreen frame saved as PNG.
+pub fn run_example(
+    title: &str,
+    help: &str,
+    args: &ExampleArgs,
+    camera: CameraStart,
+    setup: impl FnOnce(&mut App),
+) {
+    if let Some(path) = &args.screenshot {
+        match render_still(args.size, camera, path, setup) {
+            Ok(()) => println!("{title}: wrote {}", path.display()),
+            Err(error) => {
+                eprintln!("{title}: {error}");
+                std::process::exit(1);
+            }
+        }
+        return;
+    }
+    #[cfg(not(feature = "viewer"))]
+    {
+        let _ = (help, camera, setup);
+        eprintln!("{title}: built without the `viewer` feature; only --screenshot works");
+        std::process::exit(2);
+    }
+    #[cfg(feature = "viewer")]
+    run_window(title, help, camera, setup);
+}
+
+#[cfg(feature = "viewer")]
+fn run_window(title: &str, help: &str, camera: CameraStart, setup: impl FnOnce(&mut App)) {
+    let mut app = App::new();
+    app.add_plugins((
+        DefaultPlugins
+            .set(WindowPlugin {
+                primary_window: Some(Window {
+                    title: title.to_string(),
+                    ..default()
+                }),
+                ..default()
+            })
+            .set(crate::bake::xtoon_gltf_plugin()),
+        XToonPlugin::default(),
+        OrbitCameraPlugin,
+    ));
+    setup(&mut app);
+    let help = format!("{help}\nleft-drag: orbit   wheel: zoom");
+    app.add_systems(Startup, move |mut commands: Commands| {
+        let orbit = OrbitCamera::from_start(camera);
+        commands.spawn((Camera3d::default(), orbit, orbit.transform()));
+        commands.spawn((
+            Text::new(help.clone()),
+            TextFont {
+                font_size: FontSize::Px(15.0),
+                ..default()
+            },
+            Node {
+                position_type: PositionType::Absolute,
+                top: Val::Px(8.0),
+                left: Val::Px(8.0),
+                ..default()
+            },
+            HelpText,
+        ));
+    });
+    app.run();
+}
