@@ -17,7 +17,13 @@ use bevy_xtoon::geometry::{
 };
 
 fn main() {
-    match std::env::args().nth(1) {
+    // `--screenshot` is accepted like every example's, but this one draws nothing.
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(at) = args.iter().position(|a| a == "--screenshot") {
+        eprintln!("note: analyze_shapes prints text and renders nothing; --screenshot ignored");
+        args.drain(at..(at + 2).min(args.len()));
+    }
+    match args.first() {
         Some(path) => {
             if let Err(message) = analyze_file(Path::new(&path)) {
                 eprintln!("analyze_shapes: {message}");

@@ -142,14 +142,14 @@ pub struct AnalysisOptions {
 }
 
 impl Default for AnalysisOptions {
-    /// The default curvature estimator and normalisation, and fast saliency: its cost per
-    /// vertex is bounded, so loading a dense scan does not take minutes (exact mode grows
-    /// quadratically under refinement; see [`crate::geometry::SaliencyMode`]).
+    /// The default curvature estimator and normalisation, and automatic saliency: exact
+    /// where it is cheaper (small meshes), fast (bounded cost per vertex) where exact would
+    /// grow quadratically under refinement; see [`crate::geometry::SaliencyMode`].
     fn default() -> Self {
         AnalysisOptions {
             curvature_method: CurvatureMethod::default(),
             curvature_normalization: CurvatureNormalization::default(),
-            saliency: SaliencyOptions::fast(),
+            saliency: SaliencyOptions::auto(),
         }
     }
 }

@@ -71,7 +71,7 @@ pub struct XToonPlugin {
 }
 
 impl XToonPlugin {
-    /// Exact or fast saliency (fast by default).
+    /// Exact, fast or automatic saliency (automatic by default).
     pub fn with_saliency_mode(mut self, mode: SaliencyMode) -> Self {
         self.analysis.options.saliency.mode = mode;
         self

@@ -553,3 +553,115 @@ fn shared_meshes_analyse_to_finite_values() {
         );
     }
 }
+
+/// A minimal GLB holding one indexed triangle primitive.
+fn glb_bytes(positions: &[Vec3], indices: &[u32]) -> Vec<u8> {
+    let mut bin: Vec<u8> = positions
+        .iter()
+        .flat_map(|p| p.to_array())
+        .flat_map(f32::to_le_bytes)
+        .collect();
+    let positions_len = bin.len();
+    bin.extend(indices.iter().flat_map(|i| i.to_le_bytes()));
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let (min, max) = positions.iter().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
+"buffers":[{{"byteLength":{total}}}],
+"bufferViews":[{{"buffer":0,"byteLength":{positions_len}}},{{"buffer":0,"byteOffset":{positions_len},"byteLength":{indices_len}}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":{count},"type":"VEC3","min":[{},{},{}],"max":[{},{},{}]}},
+{{"bufferView":1,"componentType":5125,"count":{index_count},"type":"SCALAR"}}]}}"#,
+        min.x,
+        min.y,
+        min.z,
+        max.x,
+        max.y,
+        max.z,
+        total = bin.len(),
+        indices_len = indices.len() * 4,
+        count = positions.len(),
+        index_count = indices.len(),
+    );
+    let mut json = json.into_bytes();
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    let mut glb = Vec::new();
+    glb.extend(b"glTF");
+    glb.extend(2u32.to_le_bytes());
+    glb.extend(((12 + 8 + json.len() + 8 + bin.len()) as u32).to_le_bytes());
+    glb.extend((json.len() as u32).to_le_bytes());
+    glb.extend(b"JSON");
+    glb.extend(&json);
+    glb.extend((bin.len() as u32).to_le_bytes());
+    glb.extend(b"BIN\0");
+    glb.extend(&bin);
+    glb
+}
+
+#[test]
+fn bake_writes_the_attributes_and_keeps_the_geometry() {
+    let dir = TempDir::new("bake");
+    let torus = shapes::torus(1.0, 0.4, 24, 12);
+    let input = dir.write("torus.glb", &glb_bytes(&torus.positions, &torus.indices));
+    let output = dir.path("baked.glb");
+    let run = xtoon(&[OsStr::new("bake"), input.as_os_str(), output.as_os_str()]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let bytes = std::fs::read(&output).expect("baked file");
+    let text = String::from_utf8_lossy(&bytes);
+    assert!(text.contains("_CURVATURE") && text.contains("_SALIENCY"));
+    let reloaded = bevy_xtoon::io::load_mesh(&output).expect("baked GLB loads");
+    assert_eq!(reloaded.positions, torus.positions);
+    assert_eq!(reloaded.indices, torus.indices);
+
+    // A file that is not glTF fails with one line naming it.
+    let bad = dir.write("bad.glb", b"not a glb");
+    let run = xtoon(&[OsStr::new("bake"), bad.as_os_str(), output.as_os_str()]);
+    check_failure(&run, 1, "bad.glb");
+}
+
+#[test]
+fn render_writes_a_picture_or_skips_without_a_gpu() {
+    let dir = TempDir::new("render");
+    let (mesh, _) = small_sphere_obj(&dir);
+    let out = dir.path("toon.png");
+    let run = xtoon(&[
+        OsStr::new("render"),
+        mesh.as_os_str(),
+        OsStr::new("--style"),
+        OsStr::new("toon"),
+        OsStr::new("--out"),
+        out.as_os_str(),
+        OsStr::new("--size"),
+        OsStr::new("64x48"),
+    ]);
+    let message = stderr(&run);
+    if !run.status.success() && message.contains("no GPU adapter") {
+        assert!(
+            std::env::var("XTOON_REQUIRE_GPU").as_deref() != Ok("1"),
+            "XTOON_REQUIRE_GPU=1 but: {message}"
+        );
+        println!("SKIPPED: no GPU adapter: {message}");
+        return;
+    }
+    assert!(run.status.success(), "{message}");
+    let picture = image::open(&out).expect("a PNG").to_rgba8();
+    assert_eq!(picture.dimensions(), (64, 48));
+    // An unknown style is a usage error naming the valid ones.
+    let run = xtoon(&[
+        OsStr::new("render"),
+        mesh.as_os_str(),
+        OsStr::new("--style"),
+        OsStr::new("sketchy"),
+        OsStr::new("--out"),
+        out.as_os_str(),
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(stderr(&run).contains("screen-tone"), "{}", stderr(&run));
+}

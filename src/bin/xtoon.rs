@@ -32,6 +32,7 @@ USAGE:
     xtoon presets <DIR> [--sheets <DIR>]
     xtoon report <curvature|saliency> [--out-dir <DIR>]
     xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]
+    xtoon bake <IN.glb|IN.gltf> <OUT.glb>
     xtoon help
 
 COMMANDS:
@@ -45,6 +46,8 @@ COMMANDS:
                xtoon-highlight, saliency-highlight, curvature-silhouette, screen-tone,
                gradation, out-focus, debug-curvature, debug-saliency. --size defaults to
                800x800; --volume replaces the style's preset tone volume (.tone or PNG)
+    bake       Write _CURVATURE and _SALIENCY vertex attributes into a GLB, so that apps
+               using xtoon_gltf_plugin() load them instead of analysing on load
     help       Print this text
 
 ";
@@ -66,8 +69,9 @@ OPTIONS:
                                 columns: k1,k2,mean,gauss[,saliency]
     --method <NAME>             Curvature estimator: default (alias smoothed),
                                 rusinkiewicz, meyer, taubin [default: default]
-    --saliency-mode <MODE>      exact or fast [default: exact]; saliency is computed
-                                from the mean curvature of --method
+    --saliency-mode <MODE>      exact, fast or auto (whichever is cheaper for the mesh)
+                                [default: exact]; saliency is computed from the mean
+                                curvature of --method
     --timings                   Print one JSON line of counts and timings to stdout:
                                 {\"vertices\":N,\"faces\":M,\"seconds\":{\"load\":..,
                                 \"weld\":..,\"curvature\":..[,\"saliency\":..]}}
@@ -153,6 +157,7 @@ fn run(args: &[OsString]) -> Result<(), CliError> {
         Some("presets") => presets(rest),
         Some("report") => report(rest),
         Some("render") => render(rest),
+        Some("bake") => bake(rest),
         // Later subcommands (bake, render) go here.
         Some(other) => Err(usage(format!("unknown command `{other}`"))),
         None => Err(usage(format!(
@@ -228,6 +233,17 @@ fn render(args: &[OsString]) -> Result<(), CliError> {
     let size = size.unwrap_or(bevy::math::UVec2::new(800, 800));
     render_mesh_file(&mesh, style, &out, size, volume.as_deref()).map_err(CliError::Other)?;
     eprintln!("xtoon: wrote {}", out.display());
+    Ok(())
+}
+
+/// `xtoon bake <IN.glb|IN.gltf> <OUT.glb>`.
+fn bake(args: &[OsString]) -> Result<(), CliError> {
+    let [input, output] = args else {
+        return Err(usage("bake needs an input glTF/GLB and an output GLB"));
+    };
+    let report = bevy_xtoon::bake::bake_gltf(Path::new(input), Path::new(output))
+        .map_err(|e| CliError::Other(e.to_string()))?;
+    eprintln!("xtoon: {report}");
     Ok(())
 }
 
@@ -354,10 +370,11 @@ impl AnalyzeArgs {
                     set_once(&mut method, parsed, &name)?
                 }
                 "--saliency-mode" => {
-                    let mode = match value("exact or fast")?.to_str() {
+                    let mode = match value("exact, fast or auto")?.to_str() {
                         Some("exact") => SaliencyMode::Exact,
                         Some("fast") => SaliencyMode::FAST,
-                        _ => return Err(usage("--saliency-mode must be exact or fast")),
+                        Some("auto") => SaliencyMode::AUTO,
+                        _ => return Err(usage("--saliency-mode must be exact, fast or auto")),
                     };
                     set_once(&mut saliency_mode, mode, &name)?
                 }
