@@ -13,7 +13,10 @@ use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_mai
 fn curvature(c: &mut Criterion) {
     let surface = torus(1.0, 0.4, 1024, 512);
     let mesh = SurfaceMesh::new(&surface.positions, &surface.indices).expect("torus");
-    let single = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
 
     let mut group = c.benchmark_group("curvature_524k");
     group.sample_size(10);

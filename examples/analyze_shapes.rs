@@ -52,7 +52,10 @@ fn analyze_builtin_shapes() {
         },
     ];
     for surface in surfaces {
-        for tessellation in [Tessellation::Regular, Tessellation::Jittered { amount: 0.5 }] {
+        for tessellation in [
+            Tessellation::Regular,
+            Tessellation::Jittered { amount: 0.5 },
+        ] {
             let shape = tessellate(surface, 128, 64, tessellation, 1);
             let mesh = SurfaceMesh::new(&shape.positions, &shape.indices).expect("valid shape");
             let error = |method| {
@@ -94,7 +97,9 @@ fn analyze_file(path: &Path) -> Result<(), String> {
     let range = |name: &str, values: &[f32]| {
         let (lo, hi) = values
             .iter()
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(*v), hi.max(*v))
+            });
         println!("  {name:<22} min {lo:>12.5}  max {hi:>12.5}");
     };
     range("k1", &curvature.k1);

@@ -19,9 +19,15 @@ use bevy_xtoon::showcase::{CameraStart, ExampleArgs, mesh_from_triangles, run_ex
 fn main() {
     let args = ExampleArgs::from_env();
     let help = "repaint assets/volumes/cross_hatching.png and save: it reloads";
-    run_example("custom_volume", help, &args, CameraStart::default(), |app| {
-        app.add_systems(Startup, setup);
-    });
+    run_example(
+        "custom_volume",
+        help,
+        &args,
+        CameraStart::default(),
+        |app| {
+            app.add_systems(Startup, setup);
+        },
+    );
 }
 
 fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>, assets: Res<AssetServer>) {

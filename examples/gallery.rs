@@ -141,7 +141,12 @@ fn apply(
     if gallery.single {
         let style = StyleName::ALL[gallery.style];
         for shape in 0..3 {
-            place(&mut commands, shape, Vec3::new(2.6 * shape as f32 - 2.6, 0.0, 0.0), style);
+            place(
+                &mut commands,
+                shape,
+                Vec3::new(2.6 * shape as f32 - 2.6, 0.0, 0.0),
+                style,
+            );
         }
     } else {
         // 4 × 3 grid: every style, the shapes in turn.

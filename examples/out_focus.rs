@@ -9,9 +9,18 @@ use bevy_xtoon::showcase::{CameraStart, ExampleArgs, mesh_from_triangles, run_ex
 
 fn main() {
     let args = ExampleArgs::from_env();
-    run_example("out_focus", "out-focusing (eq. 7): silhouettes fade and thicken with depth", &args, CameraStart { eye: Vec3::new(0.0, 1.0, 4.5), target: Vec3::new(0.0, 0.0, -3.0) }, |app| {
-        app.add_systems(Startup, setup);
-    });
+    run_example(
+        "out_focus",
+        "out-focusing (eq. 7): silhouettes fade and thicken with depth",
+        &args,
+        CameraStart {
+            eye: Vec3::new(0.0, 1.0, 4.5),
+            target: Vec3::new(0.0, 0.0, -3.0),
+        },
+        |app| {
+            app.add_systems(Startup, setup);
+        },
+    );
 }
 
 fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>) {

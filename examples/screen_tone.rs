@@ -9,9 +9,15 @@ use bevy_xtoon::showcase::{CameraStart, ExampleArgs, mesh_from_triangles, run_ex
 
 fn main() {
     let args = ExampleArgs::from_env();
-    run_example("screen_tone", "screen tone (eq. 6): halftone dots, denser where darker", &args, CameraStart::default(), |app| {
-        app.add_systems(Startup, setup);
-    });
+    run_example(
+        "screen_tone",
+        "screen tone (eq. 6): halftone dots, denser where darker",
+        &args,
+        CameraStart::default(),
+        |app| {
+            app.add_systems(Startup, setup);
+        },
+    );
 }
 
 fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>) {

@@ -9,9 +9,18 @@ use bevy_xtoon::showcase::{CameraStart, ExampleArgs, mesh_from_triangles, run_ex
 
 fn main() {
     let args = ExampleArgs::from_env();
-    run_example("xtoon_depth", "X-Toon depth: detail fades with distance", &args, CameraStart { eye: Vec3::new(0.0, 1.0, 4.5), target: Vec3::new(0.0, 0.0, -3.0) }, |app| {
-        app.add_systems(Startup, setup);
-    });
+    run_example(
+        "xtoon_depth",
+        "X-Toon depth: detail fades with distance",
+        &args,
+        CameraStart {
+            eye: Vec3::new(0.0, 1.0, 4.5),
+            target: Vec3::new(0.0, 0.0, -3.0),
+        },
+        |app| {
+            app.add_systems(Startup, setup);
+        },
+    );
 }
 
 fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>) {

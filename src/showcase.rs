@@ -21,9 +21,8 @@ use crate::geometry::SurfaceMesh;
 use crate::plugin::XToonPlugin;
 use crate::render_capture::{CaptureError, HeadlessRenderer};
 use crate::style::{
-    CurvatureSilhouette, DebugQuantity, GeometryDebugView, GradationTone, OutFocusing,
-    PlainToon, SaliencyHighlight, ScreenTone, ToneVolumeLibrary, XToonBacklight, XToonDepth,
-    XToonHighlight,
+    CurvatureSilhouette, DebugQuantity, GeometryDebugView, GradationTone, OutFocusing, PlainToon,
+    SaliencyHighlight, ScreenTone, ToneVolumeLibrary, XToonBacklight, XToonDepth, XToonHighlight,
 };
 
 /// Every style by the name `xtoon render --style` and the examples use.
@@ -162,7 +161,10 @@ impl FromStr for StyleName {
             .find(|style| style.name() == s)
             .ok_or_else(|| {
                 let names: Vec<&str> = StyleName::ALL.iter().map(|s| s.name()).collect();
-                format!("unknown style `{s}` (expected one of: {})", names.join(", "))
+                format!(
+                    "unknown style `{s}` (expected one of: {})",
+                    names.join(", ")
+                )
             })
     }
 }
@@ -179,13 +181,16 @@ pub fn mesh_from_triangles(positions: &[Vec3], indices: &[u32]) -> Mesh {
             .collect(),
         Err(_) => vec![[0.0, 1.0, 0.0]; positions.len()],
     };
-    Mesh::new(PrimitiveTopology::TriangleList, RenderAssetUsages::default())
-        .with_inserted_attribute(
-            Mesh::ATTRIBUTE_POSITION,
-            positions.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
-        )
-        .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
-        .with_inserted_indices(Indices::U32(indices.to_vec()))
+    Mesh::new(
+        PrimitiveTopology::TriangleList,
+        RenderAssetUsages::default(),
+    )
+    .with_inserted_attribute(
+        Mesh::ATTRIBUTE_POSITION,
+        positions.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+    )
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
+    .with_inserted_indices(Indices::U32(indices.to_vec()))
 }
 
 /// Loads a mesh file (OBJ, PLY, STL, glTF) into a Bevy mesh, centred at the origin and scaled

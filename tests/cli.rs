@@ -563,7 +563,7 @@ fn glb_bytes(positions: &[Vec3], indices: &[u32]) -> Vec<u8> {
         .collect();
     let positions_len = bin.len();
     bin.extend(indices.iter().flat_map(|i| i.to_le_bytes()));
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let (min, max) = positions.iter().fold(
@@ -589,7 +589,7 @@ fn glb_bytes(positions: &[Vec3], indices: &[u32]) -> Vec<u8> {
         index_count = indices.len(),
     );
     let mut json = json.into_bytes();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let mut glb = Vec::new();

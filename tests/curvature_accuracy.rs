@@ -44,7 +44,12 @@ fn relative_rms(estimate: &[f32], exact: &[f32], include: &[bool]) -> f64 {
 fn mean_error(surface: &TestSurface, method: CurvatureMethod) -> f64 {
     let mesh = SurfaceMesh::new(&surface.positions, &surface.indices).expect("valid mesh");
     let curvature = mesh.curvature(method);
-    for values in [&curvature.k1, &curvature.k2, &curvature.mean, &curvature.gauss] {
+    for values in [
+        &curvature.k1,
+        &curvature.k2,
+        &curvature.mean,
+        &curvature.gauss,
+    ] {
         assert!(values.iter().all(|v| v.is_finite()), "non-finite curvature");
     }
     let mean = mesh.scatter(&curvature.mean);
@@ -66,7 +71,9 @@ fn check(tessellation: Tessellation, columns: usize, noise: f64, tolerance: f64)
             tessellation.name(),
             100.0 * error
         );
-        if !(error <= tolerance) {
+        // NaN counts as a failure too.
+        let within = error <= tolerance;
+        if !within {
             failures.push(format!("{}: {error:.5} > {tolerance}", surface.name()));
         }
     }
@@ -105,7 +112,8 @@ fn smoothing_beats_the_raw_estimator_where_tessellation_is_irregular() {
     // noisy and the averaged estimate is at least twice as good (3-4x on noise).
     for surface in SURFACES {
         let jittered = tessellate(surface, 128, 64, Tessellation::Jittered { amount: 0.5 }, 3);
-        let noisy = tessellate(surface, 96, 48, Tessellation::Regular, 3).with_normal_noise(0.08, 9);
+        let noisy =
+            tessellate(surface, 96, 48, Tessellation::Regular, 3).with_normal_noise(0.08, 9);
         for mesh in [jittered, noisy] {
             let raw = mean_error(&mesh, CurvatureMethod::Rusinkiewicz);
             let smoothed = mean_error(&mesh, CurvatureMethod::Smoothed);
@@ -135,7 +143,10 @@ fn error_converges_under_refinement() {
                 )
             })
             .collect();
-        println!("{} errors at 64/128/256 columns: {errors:?}", surface.name());
+        println!(
+            "{} errors at 64/128/256 columns: {errors:?}",
+            surface.name()
+        );
         for pair in errors.windows(2) {
             assert!(
                 pair[1] < 1e-5 || pair[1] * 2.5 < pair[0],
@@ -153,7 +164,11 @@ fn principal_curvatures_and_signs() {
     let torus = tessellate(SURFACES[2], 192, 96, Tessellation::Regular, 0);
     let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).unwrap();
     let c = mesh.curvature(CurvatureMethod::default());
-    let (k1, k2, gauss) = (mesh.scatter(&c.k1), mesh.scatter(&c.k2), mesh.scatter(&c.gauss));
+    let (k1, k2, gauss) = (
+        mesh.scatter(&c.k1),
+        mesh.scatter(&c.k2),
+        mesh.scatter(&c.gauss),
+    );
     for i in 0..k1.len() {
         assert!(k1[i] >= k2[i]);
         assert!((k1[i] - torus.k1[i]).abs() < 0.02 * torus.k1[i].abs().max(1.0));
@@ -167,7 +182,11 @@ fn principal_curvatures_and_signs() {
     let dir1 = mesh.scatter(&c.dir1);
     for (i, p) in torus.positions.iter().enumerate().step_by(97) {
         let ring = glam::Vec3::Z.cross(*p).normalize();
-        assert!(dir1[i].dot(ring).abs() < 0.05, "vertex {i}: {}", dir1[i].dot(ring));
+        assert!(
+            dir1[i].dot(ring).abs() < 0.05,
+            "vertex {i}: {}",
+            dir1[i].dot(ring)
+        );
     }
 }
 

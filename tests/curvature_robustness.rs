@@ -29,7 +29,10 @@ fn assert_all_finite(c: &Curvature) {
 }
 
 fn assert_close(a: &[f32], b: &[f32], relative: f32, what: &str) {
-    let scale = b.iter().fold(0f32, |m, v| m.max(v.abs())).max(f32::MIN_POSITIVE);
+    let scale = b
+        .iter()
+        .fold(0f32, |m, v| m.max(v.abs()))
+        .max(f32::MIN_POSITIVE);
     for (i, (x, y)) in a.iter().zip(b).enumerate() {
         assert!(
             (x - y).abs() <= relative * scale,
@@ -95,7 +98,9 @@ fn vertex_order_and_triangle_soup_give_the_same_per_position_result() {
     let reversed: Vec<Vec3> = s.positions.iter().rev().copied().collect();
     let remapped: Vec<u32> = s.indices.iter().map(|i| n - 1 - i).collect();
     let c = curvature_per_vertex(&reversed, &remapped, CurvatureMethod::default());
-    let back: Vec<f32> = (0..n as usize).map(|i| c.mean[n as usize - 1 - i]).collect();
+    let back: Vec<f32> = (0..n as usize)
+        .map(|i| c.mean[n as usize - 1 - i])
+        .collect();
     assert_close(&back, &base.mean, 1e-5, "reversed order");
 
     // Unindexed soup: every corner its own vertex, welded back by position.
@@ -118,7 +123,11 @@ fn invalid_input_gives_typed_errors() {
     );
     assert!(matches!(
         SurfaceMesh::new(&tri, &[0, 1, 3]).unwrap_err(),
-        GeometryError::IndexOutOfRange { triangle: 0, index: 3, .. }
+        GeometryError::IndexOutOfRange {
+            triangle: 0,
+            index: 3,
+            ..
+        }
     ));
     let nan = [Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0), Vec3::Y];
     assert!(matches!(
@@ -135,7 +144,9 @@ fn invalid_input_gives_typed_errors() {
     );
     // Every error says what is wrong in words.
     assert!(
-        GeometryError::NoTriangles.to_string().contains("no triangles"),
+        GeometryError::NoTriangles
+            .to_string()
+            .contains("no triangles"),
         "{}",
         GeometryError::NoTriangles
     );
@@ -143,7 +154,13 @@ fn invalid_input_gives_typed_errors() {
 
 /// A sphere with every kind of damage added at once.
 fn hostile_sphere() -> (Vec<Vec3>, Vec<u32>) {
-    let s = tessellate(Surface::Sphere { radius: 1.0 }, 48, 24, Tessellation::Regular, 0);
+    let s = tessellate(
+        Surface::Sphere { radius: 1.0 },
+        48,
+        24,
+        Tessellation::Regular,
+        0,
+    );
     let mut positions = s.positions.clone();
     let mut indices = s.indices.clone();
     let n = positions.len() as u32;
@@ -177,7 +194,11 @@ fn hostile_sphere() -> (Vec<Vec3>, Vec<u32>) {
 fn hostile_input_gives_finite_output_for_every_method() {
     let (positions, indices) = hostile_sphere();
     let mesh = SurfaceMesh::new(&positions, &indices).expect("damaged but usable");
-    assert!(mesh.dropped_face_count() >= 3, "{}", mesh.dropped_face_count());
+    assert!(
+        mesh.dropped_face_count() >= 3,
+        "{}",
+        mesh.dropped_face_count()
+    );
     assert!(mesh.boundary_vertices().iter().any(|b| *b));
     for method in CurvatureMethod::ALL {
         let c = curvature_per_vertex(&positions, &indices, method);
@@ -188,7 +209,10 @@ fn hostile_input_gives_finite_output_for_every_method() {
     }
     // Away from the damage, the default estimate is still close to the sphere's 1.
     let c = curvature_per_vertex(&positions, &indices, CurvatureMethod::default());
-    let near_one = c.mean[200..400].iter().filter(|h| (**h - 1.0).abs() < 0.05).count();
+    let near_one = c.mean[200..400]
+        .iter()
+        .filter(|h| (**h - 1.0).abs() < 0.05)
+        .count();
     assert!(near_one > 180, "{near_one} of 200");
 }
 
@@ -243,7 +267,10 @@ fn shared_meshes() -> Option<PathBuf> {
 fn every_shared_mesh_analyses_to_finite_values() {
     let Some(dir) = shared_meshes() else { return };
     let mut seen = 0;
-    let mut entries: Vec<_> = std::fs::read_dir(&dir).expect("mesh dir").flatten().collect();
+    let mut entries: Vec<_> = std::fs::read_dir(&dir)
+        .expect("mesh dir")
+        .flatten()
+        .collect();
     entries.sort_by_key(|e| e.path());
     for entry in entries {
         let path = entry.path();
@@ -279,7 +306,10 @@ fn welding_joins_seams_and_soups() {
     let mesh = SurfaceMesh::new(&loaded.positions, &loaded.indices).unwrap();
     assert_eq!(loaded.positions.len(), 28_314);
     assert_eq!(mesh.vertex_count(), 4_719);
-    assert!(!mesh.boundary_vertices().iter().any(|b| *b), "welded teapot is closed");
+    assert!(
+        !mesh.boundary_vertices().iter().any(|b| *b),
+        "welded teapot is closed"
+    );
 }
 
 #[test]
@@ -300,9 +330,16 @@ fn gallery_shapes_are_closed_and_have_the_expected_curvature_sign() {
         // Mostly convex with outward normals: the median mean curvature is positive.
         let mut mean = c.mean.clone();
         mean.sort_by(f32::total_cmp);
-        assert!(mean[mean.len() / 2] > 0.0, "{name}: median H {}", mean[mean.len() / 2]);
+        assert!(
+            mean[mean.len() / 2] > 0.0,
+            "{name}: median H {}",
+            mean[mean.len() / 2]
+        );
         // Features exist: saddles (around eye sockets and legs, the knot's inner side).
         let saddles = c.gauss.iter().filter(|k| **k < 0.0).count();
-        assert!(saddles * 20 > c.gauss.len(), "{name}: only {saddles} saddle vertices");
+        assert!(
+            saddles * 20 > c.gauss.len(),
+            "{name}: only {saddles} saddle vertices"
+        );
     }
 }

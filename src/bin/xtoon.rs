@@ -175,7 +175,9 @@ fn presets(args: &[OsString]) -> Result<(), CliError> {
     while let Some(arg) = it.next() {
         match arg.to_str() {
             Some("--sheets") => {
-                let value = it.next().ok_or_else(|| usage("--sheets needs a directory"))?;
+                let value = it
+                    .next()
+                    .ok_or_else(|| usage("--sheets needs a directory"))?;
                 set_once(&mut sheets, PathBuf::from(value), "--sheets")?;
             }
             Some(flag) if flag.starts_with('-') => {
@@ -185,13 +187,21 @@ fn presets(args: &[OsString]) -> Result<(), CliError> {
         }
     }
     let dir = dir.ok_or_else(|| usage("presets needs an output directory"))?;
-    let written = bevy_xtoon::volume::write_presets(&dir)
-        .map_err(|e| CliError::Other(e.to_string()))?;
-    eprintln!("xtoon: wrote {} preset volumes to {}", written.len(), dir.display());
+    let written =
+        bevy_xtoon::volume::write_presets(&dir).map_err(|e| CliError::Other(e.to_string()))?;
+    eprintln!(
+        "xtoon: wrote {} preset volumes to {}",
+        written.len(),
+        dir.display()
+    );
     if let Some(sheets) = sheets {
         let written = bevy_xtoon::volume::write_preset_sheets(&sheets)
             .map_err(|e| CliError::Other(e.to_string()))?;
-        eprintln!("xtoon: wrote {} contact sheets to {}", written.len(), sheets.display());
+        eprintln!(
+            "xtoon: wrote {} contact sheets to {}",
+            written.len(),
+            sheets.display()
+        );
     }
     Ok(())
 }
@@ -255,7 +265,9 @@ fn report(args: &[OsString]) -> Result<(), CliError> {
     while let Some(arg) = it.next() {
         match arg.to_str() {
             Some("--out-dir") => {
-                let value = it.next().ok_or_else(|| usage("--out-dir needs a directory"))?;
+                let value = it
+                    .next()
+                    .ok_or_else(|| usage("--out-dir needs a directory"))?;
                 set_once(&mut out_dir, PathBuf::from(value), "--out-dir")?;
             }
             Some(n @ ("curvature" | "saliency")) => set_once(&mut name, n.to_string(), "<NAME>")?,

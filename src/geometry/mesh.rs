@@ -27,7 +27,9 @@ pub enum GeometryError {
         position: [f32; 3],
     },
     /// A triangle refers to a vertex that does not exist.
-    #[error("triangle {triangle} refers to vertex {index}, but there are only {vertex_count} vertices")]
+    #[error(
+        "triangle {triangle} refers to vertex {index}, but there are only {vertex_count} vertices"
+    )]
     IndexOutOfRange {
         /// Index of the triangle.
         triangle: usize,
@@ -232,10 +234,16 @@ impl SurfaceMesh {
                 let mean_edge = if ring.is_empty() {
                     0.0
                 } else {
-                    ring.iter().map(|&j| self.positions[j as usize].distance(p)).sum::<f64>()
+                    ring.iter()
+                        .map(|&j| self.positions[j as usize].distance(p))
+                        .sum::<f64>()
                         / ring.len() as f64
                 };
-                (normal.try_normalize().unwrap_or(DVec3::ZERO), area, mean_edge)
+                (
+                    normal.try_normalize().unwrap_or(DVec3::ZERO),
+                    area,
+                    mean_edge,
+                )
             });
             let mut metric = Metric {
                 normals: Vec::with_capacity(per_vertex.len()),
@@ -345,7 +353,6 @@ impl SurfaceMesh {
             2
         }
     }
-
 }
 
 /// Maps `0..n` through `f`, in parallel when it pays.
@@ -378,9 +385,17 @@ fn weld_positions(positions: &[DVec3], tolerance: f64) -> (Vec<DVec3>, Vec<u32>)
         }
     };
     let mut order: Vec<([i64; 3], u32)> = if positions.len() >= PARALLEL_MIN {
-        positions.par_iter().enumerate().map(|(i, p)| (key(p), i as u32)).collect()
+        positions
+            .par_iter()
+            .enumerate()
+            .map(|(i, p)| (key(p), i as u32))
+            .collect()
     } else {
-        positions.iter().enumerate().map(|(i, p)| (key(p), i as u32)).collect()
+        positions
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (key(p), i as u32))
+            .collect()
     };
     if order.len() >= PARALLEL_MIN {
         order.par_sort_unstable();
@@ -543,11 +558,7 @@ fn corner_areas(positions: &[DVec3], faces: &[[u32; 3]]) -> Vec<[f64; 3]> {
             [0.25 * area, 0.25 * area, 0.5 * area]
         } else {
             let s = 0.5 * area / (w[0] + w[1] + w[2]);
-            [
-                s * (w[1] + w[2]),
-                s * (w[2] + w[0]),
-                s * (w[0] + w[1]),
-            ]
+            [s * (w[1] + w[2]), s * (w[2] + w[0]), s * (w[0] + w[1])]
         }
     };
     if faces.len() >= PARALLEL_MIN {

@@ -85,10 +85,7 @@ mod tests {
             normalize_curvature(&[-2.0, 0.0, 1.0], unsigned),
             vec![1.0, 0.0, 0.5]
         );
-        assert_eq!(
-            normalize_curvature(&[0.0, 0.0], unsigned),
-            vec![0.0, 0.0]
-        );
+        assert_eq!(normalize_curvature(&[0.0, 0.0], unsigned), vec![0.0, 0.0]);
         assert_eq!(
             normalize_curvature(&[f32::NAN, 1.0], CurvatureNormalization::default()),
             vec![0.5, 1.0]

@@ -93,7 +93,11 @@ impl Surface {
                 let v = TAU * t;
                 let (sv, cv) = v.sin_cos();
                 let n = DVec3::new(cv * cp, cv * sp, sv);
-                let p = DVec3::new((major + minor * cv) * cp, (major + minor * cv) * sp, minor * sv);
+                let p = DVec3::new(
+                    (major + minor * cv) * cp,
+                    (major + minor * cv) * sp,
+                    minor * sv,
+                );
                 let k_tube = 1.0 / minor;
                 let k_ring = cv / (major + minor * cv);
                 (p, n, k_tube.max(k_ring), k_tube.min(k_ring))
@@ -107,7 +111,8 @@ impl Surface {
                 let q = g.length_squared();
                 let abc2 = (a * b * c).powi(2);
                 let gauss = 1.0 / (abc2 * q * q);
-                let mean = (a * a + b * b + c * c - p.length_squared()) / (2.0 * abc2 * q.powf(1.5));
+                let mean =
+                    (a * a + b * b + c * c - p.length_squared()) / (2.0 * abc2 * q.powf(1.5));
                 let disc = (mean * mean - gauss).max(0.0).sqrt();
                 (p, n, mean + disc, mean - disc)
             }
@@ -127,7 +132,8 @@ impl Surface {
                 let q = g.length_squared();
                 let abc2 = (a * b * c).powi(2);
                 let gauss = 1.0 / (abc2 * q * q);
-                let mean = (a * a + b * b + c * c - p.length_squared()) / (2.0 * abc2 * q.powf(1.5));
+                let mean =
+                    (a * a + b * b + c * c - p.length_squared()) / (2.0 * abc2 * q.powf(1.5));
                 let disc = (mean * mean - gauss).max(0.0).sqrt();
                 (p, g.normalize(), mean + disc, mean - disc)
             }
@@ -242,14 +248,22 @@ fn grid_lines(n: usize, tessellation: Tessellation) -> Vec<f64> {
         .collect()
 }
 
-fn cube_tessellate(surface: Surface, n: usize, tessellation: Tessellation, seed: u64) -> TestSurface {
+fn cube_tessellate(
+    surface: Surface,
+    n: usize,
+    tessellation: Tessellation,
+    seed: u64,
+) -> TestSurface {
     use std::collections::HashMap;
     // One set of grid lines per global axis keeps vertices on shared cube edges identical.
     let counts = match tessellation {
         Tessellation::Slivers => [6 * n, n, n],
         _ => [n, n, n],
     };
-    let lines: Vec<Vec<f64>> = counts.iter().map(|&c| grid_lines(c, tessellation)).collect();
+    let lines: Vec<Vec<f64>> = counts
+        .iter()
+        .map(|&c| grid_lines(c, tessellation))
+        .collect();
     let jitter = match tessellation {
         Tessellation::Jittered { amount } => amount,
         _ => 0.0,
@@ -350,7 +364,11 @@ fn grid_tessellate(
     let poles = surface.has_poles();
     // Grid rows that get a full ring of vertices.
     let (first_row, last_row) = if poles { (1, rows - 1) } else { (0, rows) };
-    let ring_rows = if closed_t { rows } else { last_row - first_row + 1 };
+    let ring_rows = if closed_t {
+        rows
+    } else {
+        last_row - first_row + 1
+    };
     let row_param = |j: usize| {
         let u = j as f64 / rows as f64;
         match tessellation {
@@ -389,7 +407,12 @@ fn grid_tessellate(
     let quads = if closed_t { ring_rows } else { ring_rows - 1 };
     for r in 0..quads {
         for i in 0..columns {
-            let (a, b, c, d) = (ring(r, i), ring(r, i + 1), ring(r + 1, i + 1), ring(r + 1, i));
+            let (a, b, c, d) = (
+                ring(r, i),
+                ring(r, i + 1),
+                ring(r + 1, i + 1),
+                ring(r + 1, i),
+            );
             let flip = match tessellation {
                 Tessellation::RandomDiagonals => rng.next_u64() & 1 == 1,
                 _ => (r + i) % 2 == 1,
@@ -409,8 +432,10 @@ fn grid_tessellate(
         push(&mut out, 0.0, 1.0, false);
         let last = ring_rows - 1;
         for i in 0..columns {
-            out.indices.extend_from_slice(&[north, ring(0, i), ring(0, i + 1)]);
-            out.indices.extend_from_slice(&[south, ring(last, i + 1), ring(last, i)]);
+            out.indices
+                .extend_from_slice(&[north, ring(0, i), ring(0, i + 1)]);
+            out.indices
+                .extend_from_slice(&[south, ring(last, i + 1), ring(last, i)]);
         }
     }
     if !winding_is_outward(&out) {
@@ -425,7 +450,10 @@ fn grid_tessellate(
 fn winding_is_outward(s: &TestSurface) -> bool {
     let mut agreement = 0.0f64;
     for t in s.indices.chunks_exact(3) {
-        let p: Vec<DVec3> = t.iter().map(|&i| s.positions[i as usize].as_dvec3()).collect();
+        let p: Vec<DVec3> = t
+            .iter()
+            .map(|&i| s.positions[i as usize].as_dvec3())
+            .collect();
         let n = (p[1] - p[0]).cross(p[2] - p[0]);
         agreement += n.dot(s.normals[t[0] as usize].as_dvec3());
     }
@@ -434,12 +462,24 @@ fn winding_is_outward(s: &TestSurface) -> bool {
 
 /// A regular UV sphere.
 pub fn uv_sphere(radius: f64, columns: usize, rows: usize) -> TestSurface {
-    tessellate(Surface::Sphere { radius }, columns, rows, Tessellation::Regular, 0)
+    tessellate(
+        Surface::Sphere { radius },
+        columns,
+        rows,
+        Tessellation::Regular,
+        0,
+    )
 }
 
 /// A regular torus around z; `columns × rows` vertices.
 pub fn torus(major: f64, minor: f64, columns: usize, rows: usize) -> TestSurface {
-    tessellate(Surface::Torus { major, minor }, columns, rows, Tessellation::Regular, 0)
+    tessellate(
+        Surface::Torus { major, minor },
+        columns,
+        rows,
+        Tessellation::Regular,
+        0,
+    )
 }
 
 impl TestSurface {
@@ -532,12 +572,16 @@ pub fn sculpted_head(cells: usize) -> MeshData {
         let jaw = -0.12 * bump(d, DVec3::new(0.0, -1.0, 0.4), 0.7);
         let brow = 0.09 * bump(d, DVec3::new(0.0, 0.28, 1.0), 0.35) * (1.0 - d.y.abs()).max(0.0);
         let eyes = -0.11
-            * (bump(d, DVec3::new(-0.33, 0.12, 1.0), 0.16) + bump(d, DVec3::new(0.33, 0.12, 1.0), 0.16));
+            * (bump(d, DVec3::new(-0.33, 0.12, 1.0), 0.16)
+                + bump(d, DVec3::new(0.33, 0.12, 1.0), 0.16));
         let nose = 0.22 * bump(d, DVec3::new(0.0, -0.12, 1.0), 0.12);
         let cheeks = 0.05
-            * (bump(d, DVec3::new(-0.55, -0.2, 0.9), 0.25) + bump(d, DVec3::new(0.55, -0.2, 0.9), 0.25));
+            * (bump(d, DVec3::new(-0.55, -0.2, 0.9), 0.25)
+                + bump(d, DVec3::new(0.55, -0.2, 0.9), 0.25));
         let chin = 0.08 * bump(d, DVec3::new(0.0, -0.85, 0.75), 0.2);
-        let ears = 0.12 * (bump(d, DVec3::new(-1.0, 0.0, -0.1), 0.15) + bump(d, DVec3::new(1.0, 0.0, -0.1), 0.15));
+        let ears = 0.12
+            * (bump(d, DVec3::new(-1.0, 0.0, -0.1), 0.15)
+                + bump(d, DVec3::new(1.0, 0.0, -0.1), 0.15));
         base + jaw + brow + eyes + nose + cheeks + chin + ears
     })
 }
@@ -553,7 +597,8 @@ pub fn cow_blob(cells: usize) -> MeshData {
         let head = 0.55 * bump(d, DVec3::new(1.0, 0.35, 0.0), 0.3);
         let snout = 0.25 * bump(d, DVec3::new(1.0, 0.2, 0.0), 0.12);
         let horns = 0.45
-            * (bump(d, DVec3::new(0.75, 0.75, 0.3), 0.07) + bump(d, DVec3::new(0.75, 0.75, -0.3), 0.07));
+            * (bump(d, DVec3::new(0.75, 0.75, 0.3), 0.07)
+                + bump(d, DVec3::new(0.75, 0.75, -0.3), 0.07));
         let tail = 0.2 * bump(d, DVec3::new(-1.0, 0.3, 0.0), 0.08);
         body + legs + head + snout + horns + tail
     })
@@ -569,8 +614,11 @@ pub fn torus_knot(p: u32, q: u32, tube: f64, segments: usize, sides: usize) -> M
     };
     let segments = segments.max(3);
     let sides = sides.max(3);
-    let points: Vec<DVec3> = (0..segments).map(|i| curve(TAU * i as f64 / segments as f64)).collect();
-    let tangent = |i: usize| (points[(i + 1) % segments] - points[(i + segments - 1) % segments]).normalize();
+    let points: Vec<DVec3> = (0..segments)
+        .map(|i| curve(TAU * i as f64 / segments as f64))
+        .collect();
+    let tangent =
+        |i: usize| (points[(i + 1) % segments] - points[(i + segments - 1) % segments]).normalize();
     // Rotation-minimising frame by double reflection, then spread the closing twist evenly.
     let mut normals = Vec::with_capacity(segments + 1);
     let t0 = tangent(0);
@@ -614,7 +662,8 @@ pub fn torus_knot(p: u32, q: u32, tube: f64, segments: usize, sides: usize) -> M
     // Orient outward: the first vertex's offset from its curve point is its outward normal.
     let (a, b, c) = (mesh.indices[0], mesh.indices[1], mesh.indices[2]);
     let pa = mesh.positions[a as usize].as_dvec3();
-    let n = (mesh.positions[b as usize].as_dvec3() - pa).cross(mesh.positions[c as usize].as_dvec3() - pa);
+    let n = (mesh.positions[b as usize].as_dvec3() - pa)
+        .cross(mesh.positions[c as usize].as_dvec3() - pa);
     if n.dot(pa - points[0]) < 0.0 {
         for t in mesh.indices.chunks_exact_mut(3) {
             t.swap(1, 2);

@@ -222,7 +222,11 @@ pub fn write_curvature_report(out_dir: &Path) -> Result<String, Box<dyn std::err
         write!(md, " {} |", method.name())?;
     }
     writeln!(md)?;
-    writeln!(md, "|---|---|{}", "---:|".repeat(CurvatureMethod::ALL.len()))?;
+    writeln!(
+        md,
+        "|---|---|{}",
+        "---:|".repeat(CurvatureMethod::ALL.len())
+    )?;
     for row in samples.chunks(CurvatureMethod::ALL.len()) {
         write!(md, "| {} | {} |", row[0].surface, row[0].tessellation)?;
         for s in row {
@@ -277,7 +281,10 @@ fn draw_chart(path: &Path, samples: &[CurvatureSample]) -> Result<(), Box<dyn st
         .max(1e-7);
     let max_error = samples.iter().map(|s| s.error).fold(0.0, f64::max).max(1.0);
     // Reference times on a 524k-vertex mesh quoted in the curvature issue (µs / vertex).
-    let references = [("trimesh2 (1 thread)", 0.68), ("MeshLab discrete", 1.45e6 / 524_288.0)];
+    let references = [
+        ("trimesh2 (1 thread)", 0.68),
+        ("MeshLab discrete", 1.45e6 / 524_288.0),
+    ];
     let max_time = samples
         .iter()
         .map(|s| s.seconds_per_vertex * 1e6)

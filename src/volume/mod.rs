@@ -30,7 +30,7 @@
 //!
 //! # Files
 //!
-//! See [`file`] for the `.tone` descriptor and the PNG layouts, [`loader`] for the Bevy
+//! See [`file`](mod@file) for the `.tone` descriptor and the PNG layouts, [`loader`] for the Bevy
 //! asset loader with hot reload, and [`presets`] for the shipped volumes.
 
 mod error;
@@ -78,7 +78,7 @@ pub enum VolumeAddress {
 /// Build one from texels ([`ToneVolume::new`], [`ToneVolume::from_fn`]), a 1D ramp
 /// ([`ToneVolume::from_ramp`]), a 2D X-Toon texture ([`ToneVolume::from_xtoon`],
 /// [`ToneVolume::from_xtoon_pair`]), slices ([`ToneVolume::from_slices`]), files
-/// ([`ToneVolume::load`] and the functions in [`file`]) or a [`Preset`]. Turn it into a
+/// ([`ToneVolume::load`] and the functions in [`file`](mod@file)) or a [`Preset`]. Turn it into a
 /// Bevy [`Image`] with [`ToneVolume::to_image`].
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ToneVolume {
@@ -246,7 +246,7 @@ impl ToneVolume {
         ToneVolume::new(width, height, depth, texels)
     }
 
-    /// Loads a volume described by a `.tone` descriptor file; see [`file`].
+    /// Loads a volume described by a `.tone` descriptor file; see [`file`](mod@file).
     pub fn load(descriptor: impl AsRef<std::path::Path>) -> Result<ToneVolume, VolumeError> {
         file::load_descriptor_file(descriptor.as_ref())
     }
