@@ -30,7 +30,7 @@ xtoon: tools of bevy_xtoon (extended cartoon rendering with 3D toon textures)
 USAGE:
     xtoon analyze <MESH> --out <CSV> [OPTIONS]
     xtoon presets <DIR> [--sheets <DIR>]
-    xtoon report <curvature|saliency> [--out-dir <DIR>]
+    xtoon report <curvature|saliency|styles> [--out-dir <DIR>]
     xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]
     xtoon bake <IN.glb|IN.gltf> <OUT.glb>
     xtoon help
@@ -40,7 +40,8 @@ COMMANDS:
     presets    Write the preset tone volumes as PNG files (the layout the loader reads);
                with --sheets, also a contact sheet of each preset's slices
     report     Regenerate the accuracy/speed figures and charts (default --out-dir docs);
-               saliency reads real meshes from $XTOON_MESHES when set
+               saliency reads real meshes from $XTOON_MESHES when set; styles renders
+               every style on shared meshes from $XTOON_MESHES (needs Vulkan)
     render     Render a mesh file headless (Vulkan; lavapipe works) in one style, after its
                analysis has finished. Styles: toon, xtoon-depth, xtoon-backlight,
                xtoon-highlight, saliency-highlight, curvature-silhouette, screen-tone,
@@ -270,19 +271,25 @@ fn report(args: &[OsString]) -> Result<(), CliError> {
                     .ok_or_else(|| usage("--out-dir needs a directory"))?;
                 set_once(&mut out_dir, PathBuf::from(value), "--out-dir")?;
             }
-            Some(n @ ("curvature" | "saliency")) => set_once(&mut name, n.to_string(), "<NAME>")?,
+            Some(n @ ("curvature" | "saliency" | "styles")) => {
+                set_once(&mut name, n.to_string(), "<NAME>")?
+            }
             _ => {
                 return Err(usage(format!(
-                    "unknown report {:?} (expected curvature or saliency)",
+                    "unknown report {:?} (expected curvature, saliency or styles)",
                     arg.to_string_lossy()
                 )));
             }
         }
     }
     let out_dir = out_dir.unwrap_or_else(|| PathBuf::from("docs"));
-    let name = name.ok_or_else(|| usage("report needs a name: curvature or saliency"))?;
+    let name = name.ok_or_else(|| usage("report needs a name: curvature, saliency or styles"))?;
     let markdown = match name.as_str() {
         "curvature" => bevy_xtoon::report::curvature::write_curvature_report(&out_dir),
+        "styles" => {
+            let meshes = std::env::var_os("XTOON_MESHES").map(PathBuf::from);
+            bevy_xtoon::report::styles::write_style_pictures(&out_dir, meshes.as_deref())
+        }
         _ => bevy_xtoon::report::saliency::write_saliency_report(&out_dir),
     }
     .map_err(|e| CliError::Other(format!("report {name}: {e}")))?;

@@ -3,3 +3,4 @@
 
 pub mod curvature;
 pub mod saliency;
+pub mod styles;
