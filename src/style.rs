@@ -159,7 +159,9 @@ impl Default for SaliencyHighlight {
         SaliencyHighlight {
             base_color: Color::WHITE,
             tone_volume: None,
-            saliency_gain: 1.0,
+            // Mesh saliency is skewed toward 0 (the median vertex is near 0.05); a gain of
+            // 3 lets the top quarter of salient vertices open highlights.
+            saliency_gain: 3.0,
             ambient: 0.0,
         }
     }
@@ -320,8 +322,11 @@ impl Default for GradationTone {
         GradationTone {
             base_color: Color::WHITE,
             tone_volume: None,
-            extent_px: 720.0,
-            ambient: 0.0,
+            // One gradient spans the viewport whatever its resolution.
+            extent_px: 0.0,
+            // Lifts unlit parts to the preset's second tone level, a gradient that darkens
+            // down the frame, instead of the solid dark first level.
+            ambient: 0.2,
         }
     }
 }
@@ -365,12 +370,14 @@ pub struct OutFocusing {
 
 impl Default for OutFocusing {
     fn default() -> Self {
-        let range = DepthRange::default();
+        // Eq. 7's D is depth / far, and the preset reads y as the same D, so near is 0.
+        // Far suits the showcase scale (objects about 2 units across, 3 units away): they
+        // sit at D ≈ 0.4–0.55, where the band and the blur show.
         OutFocusing {
             base_color: Color::WHITE,
             tone_volume: None,
-            near: range.near,
-            far: range.far,
+            near: 0.0,
+            far: 6.5,
             ambient: 0.0,
         }
     }
@@ -475,12 +482,13 @@ pub struct XToonDepth {
 
 impl Default for XToonDepth {
     fn default() -> Self {
-        let range = DepthRange::default();
+        // Showcase scale: an object 3 units away spans y ≈ 0.15–0.33, a row of objects
+        // 4 to 12 units away the rest of the range.
         XToonDepth {
             base_color: Color::WHITE,
             tone_volume: None,
-            near: range.near,
-            far: range.far,
+            near: 2.0,
+            far: 12.0,
             scale: DepthScale::default(),
             ambient: 0.0,
         }
@@ -536,7 +544,9 @@ impl Default for XToonBacklight {
         XToonBacklight {
             base_color: Color::WHITE,
             tone_volume: None,
-            exponent: 1.0,
+            // y = (n·v)^1.5 puts the preset's rim (y < 0.4) at n·v < 0.54, a band about a
+            // sixth of a rounded surface's radius wide.
+            exponent: 1.5,
             ambient: 0.0,
         }
     }
@@ -584,7 +594,9 @@ impl Default for XToonHighlight {
         XToonHighlight {
             base_color: Color::WHITE,
             tone_volume: None,
-            shininess: 8.0,
+            // (r·v)^2.5 > 0.6, the preset's highlight edge, is r·v > 0.815: a clear spot
+            // where the mirrored light is within 35° of the view.
+            shininess: 2.5,
             ambient: 0.0,
         }
     }

@@ -4,8 +4,8 @@
 //! (dark at 0, lit at 1) and addressing is clamp-to-edge. Tones are neutral greys
 //! (shadow, mid, lit) so that a material can tint them with its base colour; under a
 //! white highlight the lit tone is a light grey so the highlight shows on the lit side.
-//! "Ink" is near black and "paper" white. Colours are designed in linear space and
-//! stored as sRGB.
+//! "Ink" is near black; the X-Toon depth texture fades to a warm paper white and the
+//! backlight glows pale blue. Colours are designed in linear space and stored as sRGB.
 //!
 //! [`write_presets`] writes them as `.tone` + `.png` pairs (the files in
 //! `assets/volumes/`), [`write_preset_sheets`] as contact sheets (`docs/volumes/`).
@@ -18,9 +18,9 @@ use image::{Rgba, RgbaImage};
 use super::file::encode_png;
 use super::{ToneVolume, VolumeAddress, VolumeError, VolumeFault, VolumeFilter, srgb_to_linear};
 
-/// Texels along x and y of the 64×64×16 presets.
+/// Texels along x and y of the 64×64×N presets.
 const SIDE: u32 = 64;
-/// Slices of the 3D presets.
+/// Slices of most 3D presets.
 const SLICES: u32 = 16;
 
 /// A built-in tone volume.
@@ -35,17 +35,20 @@ pub enum Preset {
     ///
     /// * x: n·l — three tones (shadow < 0.5 ≤ mid < 0.75 ≤ lit).
     /// * y: reflection term, 1 in the mirror direction.
-    /// * z: saliency · (r·l); slice k stands for z = k/15 (first slice z = 0, last z = 1).
-    ///   A white highlight covers `y > 1 − 0.55 z`: none where the surface is not salient
-    ///   (z = 0), growing with saliency.
+    /// * z: saliency · (r·l). The texture recovers saliency as s = z / y (clamped to 1;
+    ///   texels with z > y cannot occur) and puts a white highlight on
+    ///   `y > 1 − 0.55 smoothstep(0.1, 0.6, s)`: none where saliency is below 0.1,
+    ///   opening to y > 0.45 from s = 0.6 on.
     SaliencyHighlight,
-    /// Curvature silhouette (eq. 5): 64×64×16, linear.
+    /// Curvature silhouette (eq. 5): 64×64×64, linear.
     ///
     /// * x: n·l — three tones.
     /// * y: n·v, 0 at the silhouette.
     /// * z: curvature · (n·v). The texture recovers curvature as κ = z / y (clamped to 1;
-    ///   texels with z > y cannot occur) and inks a silhouette band `y < 0.08 + 0.3 κ`:
-    ///   thin on flat parts, thick where the surface bends.
+    ///   texels with z > y cannot occur) and inks a silhouette band `y < 0.16 + 0.46 κ`
+    ///   (κ = 0.5 is flat): thin on concave parts, thick where the surface bulges. The
+    ///   ink edge is anti-aliased over one texel, and z has 64 slices, so filtering draws
+    ///   it straight.
     CurvatureSilhouette,
     /// Screen tone, halftone dots: 64×64×16, linear, addressing repeat/repeat/clamp.
     ///
@@ -67,42 +70,50 @@ pub enum Preset {
     ///   only; darker tones add −45° then horizontal strokes (16 texels apart), each up to
     ///   three texels wide, then all thicken to solid ink.
     CrossHatching,
-    /// Gradation tone: 64×64×16, linear, clamp on all axes.
+    /// Gradation tone: 64×64×6, nearest, clamp on all axes.
     ///
     /// * x, y: screen position over the frame (or the object's screen rectangle), *not*
-    ///   tiled: the gradient runs from light at the top (y = 0) to dark at the bottom.
-    /// * z: tone level: linear intensity `clamp(a − y, 0, 1)`, with the offset `a` chosen
-    ///   so that slice k has mean intensity k/15: slice 0 solid dark, slice 15 all light,
-    ///   the slices between a ramp sliding down the frame.
+    ///   tiled: each gradient runs from light at the top (y = 0) to dark at the bottom.
+    /// * z: tone level, six levels: slice k is the gradient of perceptual (sRGB) level
+    ///   `clamp(1.2 (a − y), 0, 1)`, its offset `a` chosen so that the slice's mean linear
+    ///   intensity is k/5: slice 0 solid dark, slice 5 all light, the slices between a
+    ///   gradient sliding down the frame. Nearest sampling gives crisp tone regions, each
+    ///   filled with its own gradient.
     Gradation,
     /// Out-focusing (eq. 7): 64×64×16, linear; RGB is a depth texture, A an alpha map.
     ///
     /// * x: n·l.
-    /// * y: depth D (0 near, 1 far): tones flatten toward a light fog grey with depth.
+    /// * y: depth D (0 near, 1 far), the same D as in z (so the material's near depth
+    ///   should be 0): the three tones are in focus up to D = 0.25, then blur (their band
+    ///   edges widen) and fade toward a light fog grey (by 65 % from D = 0.75 on).
     /// * z: (n·v)/D + D (saturating at 1). Alpha is transparent in a silhouette band
     ///   `n·v < 0.45 D²` with a soft edge `0.02 + 0.2 D²` wide, so the band thickens and
-    ///   blurs with depth. Since z saturates once n·v ≥ D(1 − D), surfaces beyond
-    ///   D ≈ 0.68 are wholly transparent: map the far end of interest below that.
+    ///   blurs with depth. z saturates once n·v ≥ D(1 − D), so beyond D ≈ 0.56 the band
+    ///   and its edge are scaled to fit within 0.9 D(1 − D), and the last slice (the
+    ///   saturated interior) stays opaque: far surfaces keep a thin soft edge instead of
+    ///   vanishing.
     OutFocus,
     /// Classic X-Toon depth (level-of-abstraction) texture: 64×64×1, linear.
     ///
     /// * x: n·l.
-    /// * y: depth D (0 near, 1 far): near rows have crisp three-tone bands; far rows
-    ///   widen the band edges and fade toward a light fog grey.
+    /// * y: depth D (0 near, 1 far): near rows have four crisp tones (edges at n·l 0.35,
+    ///   0.55, 0.8), one band more than the toon ramp; with depth the edges widen, the
+    ///   bands merge and the contrast fades toward a warm paper white (85 % at D ≥ 0.9).
     /// * z: unused.
     XToonDepth,
     /// Classic X-Toon backlight texture: 64×64×1, linear.
     ///
     /// * x: n·l.
-    /// * y: view term n·v (or |n·v|^r), 0 at the silhouette: a lit rim below y ≈ 0.2,
-    ///   which shows on the shadow side.
+    /// * y: view term n·v (or |n·v|^r), 0 at the silhouette: a rim, white at the
+    ///   silhouette (y < 0.06), glowing pale blue inward and fading out between y = 0.3
+    ///   and 0.5; it lights the shadow side and tints the lit side's edge.
     /// * z: unused.
     XToonBacklight,
     /// Classic X-Toon highlight texture: 64×64×1, linear.
     ///
     /// * x: n·l.
-    /// * y: highlight term (r·v)^s, 1 in the mirror direction: a white highlight above
-    ///   y ≈ 0.8 on top of the three tones.
+    /// * y: highlight term (r·v)^s, 1 in the mirror direction: a crisp white highlight
+    ///   above y = 0.6 on top of the three tones (lit tone a light grey).
     /// * z: unused.
     XToonHighlight,
 }
@@ -153,12 +164,12 @@ impl Preset {
                 ToneVolume::from_fn(SIDE, SIDE, SLICES, saliency_highlight)
             }
             Preset::CurvatureSilhouette => {
-                ToneVolume::from_fn(SIDE, SIDE, SLICES, curvature_silhouette)
+                ToneVolume::from_fn(SIDE, SIDE, SILHOUETTE_SLICES, curvature_silhouette)
             }
             Preset::HalftoneDots => Ok(screen_tone(halftone_dot_ink)),
             Preset::ToneLines => Ok(screen_tone(line_ink)),
             Preset::CrossHatching => Ok(screen_tone(hatching_ink)),
-            Preset::Gradation => ToneVolume::from_fn(SIDE, SIDE, SLICES, gradation),
+            Preset::Gradation => gradation(),
             Preset::OutFocus => ToneVolume::from_fn(SIDE, SIDE, SLICES, out_focus),
             Preset::XToonDepth => xtoon_2d(|x, y| xtoon_depth_colour(x, y).extend(1.0)),
             Preset::XToonBacklight => xtoon_2d(xtoon_backlight),
@@ -202,7 +213,7 @@ fn three_tone(x: f32, softness: f32) -> Vec3 {
 
 /// Lit tone under a white highlight, so that the highlight shows on the lit side too.
 fn lit_under_highlight() -> Vec3 {
-    Vec3::splat(grey(0.86))
+    Vec3::splat(grey(0.80))
 }
 
 /// [`three_tone`] with a chosen lit tone.
@@ -227,64 +238,184 @@ fn toon_ramp() -> Result<ToneVolume, VolumeError> {
     Ok(ToneVolume::from_ramp(&ramp)?.with_filter(VolumeFilter::Nearest))
 }
 
+/// Saliency recovered by the saliency-highlight texture from `z = saliency·(r·v)` and
+/// `y = r·v`, clamped to 1 (texels with z > y cannot occur).
+fn recovered_ratio(z: f32, y: f32) -> f32 {
+    (z / y.max(1e-6)).min(1.0)
+}
+
 fn saliency_highlight(uvw: Vec3) -> Vec4 {
     let base = three_tone_up_to(uvw.x, 0.0, lit_under_highlight());
-    let highlight = uvw.y > 1.0 - 0.55 * endpoint_level(uvw.z);
-    let colour = if highlight { lit() } else { base };
-    colour.extend(1.0)
+    // Mesh saliency is skewed (most vertices near 0): below 0.1 nothing shows, and the
+    // highlight opens to r·v > 0.45 as saliency reaches 0.6.
+    let saliency = recovered_ratio(uvw.z, uvw.y);
+    let threshold = 1.0 - 0.55 * smoothstep(0.1, 0.6, saliency);
+    // Anti-aliased over one texel in y, so that filtering draws a smooth highlight edge.
+    let highlight = (0.5 + (uvw.y - threshold) * SIDE as f32).clamp(0.0, 1.0);
+    base.lerp(lit(), highlight).extend(1.0)
+}
+
+/// Ink band of the curvature silhouette, `n·v < SILHOUETTE_BASE + SILHOUETTE_GAIN·κ`: from
+/// n·v < 0.16 on the most concave parts through 0.39 on flat ones (κ = 0.5) to 0.62 on the
+/// most convex. n·v bands are thin on screen (a band n·v < b is about r·b²/2 wide on a
+/// surface of radius r), hence the wide bands.
+const SILHOUETTE_BASE: f32 = 0.16;
+/// See [`SILHOUETTE_BASE`].
+const SILHOUETTE_GAIN: f32 = 0.46;
+/// Slices of the curvature silhouette. Rays of constant κ cross the band's edge at a
+/// shallow angle in (y, z), so a coarse z spreads the edge over a long stretch of n·v
+/// and filtering draws rings there; 64 slices keep the edge crisp.
+const SILHOUETTE_SLICES: u32 = 64;
+
+/// Ink coverage of the curvature silhouette texel centred at (y, z) = (n·v, κ·n·v).
+///
+/// The band `y < b(κ)` with κ = z / y is, for a given y, the region above
+/// `z = y·b⁻¹(y)`. Coverage ramps over one texel across that edge (and across the edge
+/// `y = b(0)` of the always-inked band), so linear filtering draws a straight edge instead
+/// of the rings a binary staircase gives along rays of constant κ.
+fn silhouette_ink(y: f32, z: f32) -> f32 {
+    let (texel_y, texel_z) = (1.0 / SIDE as f32, 1.0 / SILHOUETTE_SLICES as f32);
+    let always = (0.5 + (SILHOUETTE_BASE - y) / texel_y).clamp(0.0, 1.0);
+    let kappa_edge = (y - SILHOUETTE_BASE) / SILHOUETTE_GAIN;
+    let curved = if kappa_edge <= 0.0 {
+        1.0
+    } else {
+        (0.5 + (z - y * kappa_edge) / texel_z).clamp(0.0, 1.0)
+    };
+    always.max(curved)
 }
 
 fn curvature_silhouette(uvw: Vec3) -> Vec4 {
-    let curvature = (uvw.z / uvw.y.max(1e-6)).min(1.0);
-    let silhouette = uvw.y < 0.08 + 0.3 * curvature;
-    let colour = if silhouette {
-        ink()
-    } else {
-        three_tone(uvw.x, 0.0)
-    };
-    colour.extend(1.0)
+    let ink_amount = silhouette_ink(uvw.y, uvw.z);
+    three_tone(uvw.x, 0.0).lerp(ink(), ink_amount).extend(1.0)
 }
 
-fn gradation(uvw: Vec3) -> Vec4 {
-    let level = endpoint_level(uvw.z);
-    // Offset of the ramp `offset - y` chosen so that its mean over y equals the level.
-    let offset = if level <= 0.5 {
-        (2.0 * level).sqrt()
-    } else {
-        2.0 - (2.0 * (1.0 - level)).sqrt()
-    };
-    Vec3::splat((offset - uvw.y).clamp(0.0, 1.0)).extend(1.0)
+/// Tone levels (slices) of the gradation tone. Few, and sampled nearest, so that the tone
+/// regions have crisp edges and each shows its own gradient; blending many slices along z
+/// would smear the gradients into smooth shading.
+const GRADATION_SLICES: u32 = 6;
+/// Gradient slope: a gradient runs from light to dark over 1 / slope of the frame height.
+const GRADATION_SLOPE: f32 = 1.2;
+
+/// Linear intensity of a gradient at `y` (0 top, 1 bottom): perceptual (sRGB) level
+/// `slope·(offset − y)`, clamped.
+fn gradient(offset: f32, y: f32) -> f32 {
+    grey(GRADATION_SLOPE * (offset - y))
 }
 
-/// Slice level for the screen tones: slice k of N holds level k / (N − 1), so the first
-/// slice is solid and the last empty.
-fn endpoint_level(texel_centre_z: f32) -> f32 {
-    let slice = (texel_centre_z * SLICES as f32 - 0.5).round();
-    slice / (SLICES - 1) as f32
+fn gradation_slice_mean(offset: f32) -> f32 {
+    let centre = |i: u32| (i as f32 + 0.5) / SIDE as f32;
+    (0..SIDE).map(|i| gradient(offset, centre(i))).sum::<f32>() / SIDE as f32
+}
+
+/// The offset of slice `slice`'s gradient, found by bisection so that its mean linear
+/// intensity is slice / (GRADATION_SLICES − 1).
+fn gradation_offset(slice: u32) -> f32 {
+    let target = slice as f32 / (GRADATION_SLICES - 1) as f32;
+    // From all dark (offset 0) to all light (offset 1 + 1 / slope).
+    let (mut low, mut high) = (0.0f32, 1.0 + 1.0 / GRADATION_SLOPE);
+    for _ in 0..40 {
+        let middle = 0.5 * (low + high);
+        if gradation_slice_mean(middle) < target {
+            low = middle;
+        } else {
+            high = middle;
+        }
+    }
+    match slice {
+        0 => 0.0,
+        s if s == GRADATION_SLICES - 1 => 1.0 + 1.0 / GRADATION_SLOPE,
+        _ => 0.5 * (low + high),
+    }
+}
+
+fn gradation() -> Result<ToneVolume, VolumeError> {
+    let offsets: Vec<f32> = (0..GRADATION_SLICES).map(gradation_offset).collect();
+    let last = GRADATION_SLICES as usize - 1;
+    let volume = ToneVolume::from_fn(SIDE, SIDE, GRADATION_SLICES, |uvw| {
+        let slice = ((uvw.z * GRADATION_SLICES as f32 - 0.5).round() as usize).min(last);
+        Vec3::splat(gradient(offsets[slice], uvw.y)).extend(1.0)
+    })?;
+    Ok(volume.with_filter(VolumeFilter::Nearest))
+}
+
+/// Out-focusing's RGB: the toon tones, in focus near the camera (D ≤ 0.25), then blurring
+/// (wider band edges) and fading toward fog as the depth D grows.
+fn out_focus_colour(x: f32, depth: f32) -> Vec3 {
+    let blur = smoothstep(0.25, 0.75, depth);
+    three_tone(x, 0.02 + 0.7 * blur).lerp(fog(), 0.65 * blur)
 }
 
 fn out_focus(uvw: Vec3) -> Vec4 {
     let depth = uvw.y;
-    let facing = (uvw.z - depth).max(0.0) * depth;
-    let band = 0.45 * depth * depth;
-    let softness = 0.02 + 0.2 * depth * depth;
-    let alpha = smoothstep(band, band + softness, facing);
-    xtoon_depth_colour(uvw.x, depth).extend(alpha)
+    // n·v = (z − D)·D, unknown above D(1 − D) where z saturates: the last slice
+    // (saturated z) stands for the interior.
+    let saturated = uvw.z * SLICES as f32 > (SLICES - 1) as f32;
+    let interior = (1.0 - depth) * depth;
+    let facing = if saturated {
+        interior
+    } else {
+        (uvw.z - depth).max(0.0) * depth
+    };
+    let mut band = 0.45 * depth * depth;
+    let mut softness = 0.02 + 0.2 * depth * depth;
+    // Keep the band inside the range n·v can be told apart in, so the interior stays opaque.
+    let room = 0.9 * interior;
+    if band + softness > room {
+        let scale = room / (band + softness);
+        band *= scale;
+        softness *= scale;
+    }
+    let alpha = if softness < 1e-4 {
+        1.0
+    } else {
+        smoothstep(band, band + softness, facing)
+    };
+    out_focus_colour(uvw.x, depth).extend(alpha)
 }
 
-/// X-Toon depth abstraction: crisp tones near, soft and faded toward fog far away.
+/// Four tones along n·l with band edges `softness` wide: the X-Toon depth texture's full
+/// detail, one more band than the toon ramp.
+fn four_tone(x: f32, softness: f32) -> Vec3 {
+    let step = |edge: f32| smoothstep(edge - softness * 0.5, edge + softness * 0.5, x);
+    let tones = [grey(0.28), grey(0.48), grey(0.70), 1.0];
+    Vec3::splat(tones[0])
+        .lerp(Vec3::splat(tones[1]), step(0.35))
+        .lerp(Vec3::splat(tones[2]), step(0.55))
+        .lerp(Vec3::splat(tones[3]), step(0.8))
+}
+
+/// Warm paper white, the X-Toon depth texture's fully abstracted tone.
+fn paper() -> Vec3 {
+    srgb(0.96, 0.93, 0.86)
+}
+
+/// Linear colour of sRGB components in [0, 1].
+fn srgb(r: f32, g: f32, b: f32) -> Vec3 {
+    Vec3::new(grey(r), grey(g), grey(b))
+}
+
+/// X-Toon depth abstraction: four crisp tones near; with depth the band edges widen, the
+/// bands merge and the contrast fades toward paper.
 fn xtoon_depth_colour(x: f32, depth: f32) -> Vec3 {
-    let softness = 0.02 + 0.45 * depth;
-    three_tone(x, softness).lerp(fog(), 0.75 * depth)
+    let abstraction = smoothstep(0.0, 0.9, depth);
+    four_tone(x, 0.02 + 0.6 * abstraction).lerp(paper(), 0.85 * abstraction)
+}
+
+/// Pale sky blue of the backlight's outer glow.
+fn backlight_glow() -> Vec3 {
+    srgb(0.70, 0.84, 1.0)
 }
 
 fn xtoon_backlight(x: f32, y: f32) -> Vec4 {
-    let rim = 1.0 - smoothstep(0.17, 0.23, y);
-    three_tone(x, 0.0).lerp(lit(), rim).extend(1.0)
+    // White at the silhouette, a pale blue glow inward, gone by n·v ≈ 0.5.
+    let rim = 1.0 - smoothstep(0.30, 0.50, y);
+    let rim_colour = lit().lerp(backlight_glow(), smoothstep(0.06, 0.30, y));
+    three_tone(x, 0.0).lerp(rim_colour, rim).extend(1.0)
 }
 
 fn xtoon_highlight(x: f32, y: f32) -> Vec4 {
-    let colour = if y > 0.8 {
+    let colour = if y > 0.6 {
         lit()
     } else {
         three_tone_up_to(x, 0.0, lit_under_highlight())
