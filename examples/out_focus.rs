@@ -30,7 +30,11 @@ fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>) {
     for (i, z) in [0.0, -4.0, -8.0].into_iter().enumerate() {
         commands.spawn((
             Mesh3d(mesh.clone()),
-            OutFocusing::default(),
+            // far = 16 puts the three knots at D ≈ 0.28, 0.53 and 0.78.
+            OutFocusing {
+                far: 16.0,
+                ..default()
+            },
             Transform::from_xyz(1.6 * i as f32 - 1.2, 0.0, z),
         ));
     }

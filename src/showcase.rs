@@ -405,6 +405,8 @@ pub fn render_still(
     let target = renderer.add_render_target(size.x, size.y);
     renderer.world_mut().spawn((
         Camera3d::default(),
+        // Tone volumes hold the final colours; the default tonemapper greys the lit white.
+        bevy::core_pipeline::tonemapping::Tonemapping::None,
         Msaa::Sample4,
         HeadlessRenderer::target(&target),
         OrbitCamera::from_start(camera).transform(),
@@ -560,7 +562,12 @@ fn run_window(title: &str, help: &str, camera: CameraStart, setup: impl FnOnce(&
     let help = format!("{help}\nleft-drag: orbit   wheel: zoom");
     app.add_systems(Startup, move |mut commands: Commands| {
         let orbit = OrbitCamera::from_start(camera);
-        commands.spawn((Camera3d::default(), orbit, orbit.transform()));
+        commands.spawn((
+            Camera3d::default(),
+            bevy::core_pipeline::tonemapping::Tonemapping::None,
+            orbit,
+            orbit.transform(),
+        ));
         commands.spawn((
             Text::new(help.clone()),
             TextFont {

@@ -1,12 +1,12 @@
 //! Every style of `xtoon render` on built-in meshes: the picture covers the object, has more
 //! than one tone, and (but for toon itself) differs visibly from plain toon.
 //!
-//! Each style is rendered at 320 × 320 in the `xtoon render` scene by
-//! `report::styles::render_style_picture` (the pictures of `docs/styles/`) and compared
-//! with a CPU rasterisation of the same mesh seen by the same camera (Bevy's default
-//! perspective, a vertical field of view of π/4). Renders need a GPU adapter (lavapipe
-//! works); without one the test is skipped with a message, unless `XTOON_REQUIRE_GPU=1`.
-//! About 1.3 s per render on lavapipe, 22 renders.
+//! Each style is rendered at 320 × 320 in the `xtoon render` scene, without tonemapping, by
+//! `report::styles::render_style_picture` (which makes the pictures of `docs/styles/`), and
+//! compared with a CPU rasterisation of the same mesh seen by the same camera (Bevy's
+//! default perspective, a vertical field of view of π/4). Renders need a GPU adapter
+//! (lavapipe works); without one the test is skipped with a message, unless
+//! `XTOON_REQUIRE_GPU=1`. About 1.3 to 1.7 s per render on lavapipe, 22 renders.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -45,9 +45,10 @@ const MIN_TONE_STEP: u8 = 32;
 /// "Differs visibly from toon": at least this share of the object pixels differ from the
 /// toon picture by more than [`VISIBLE_STEP`] in some channel. A difference of 24/255 is
 /// clearly visible between flat tones, and 5 % of the object is a highlight, a rim or an
-/// outline, not a few stray edge pixels. Measured (2025, lavapipe): the least different
-/// styles are X-Toon highlight (22 % on the head, 20 % on the cow) and X-Toon backlight
-/// (12 % on the cow); the others are 25–100 %.
+/// outline, not a few stray edge pixels. Measured on lavapipe: the least different styles
+/// are the curvature silhouette on the cow (7.4 %) and the X-Toon backlight on the cow
+/// (11.8 %); the others are 20–100 %. With the presets and defaults before issue 7's
+/// tuning the backlight (2.2 %) and out-focusing (1.8 %) failed on the head.
 const MIN_VISIBLY_DIFFERENT: f32 = 0.05;
 
 /// See [`MIN_VISIBLY_DIFFERENT`].
@@ -55,7 +56,7 @@ const VISIBLE_STEP: u8 = 24;
 
 /// And the mean absolute difference over object pixels (per channel, of 255) must reach
 /// this, so a difference confined to a few pixels does not pass. Measured minimum: 7.1
-/// (X-Toon backlight on the cow); toon against itself is 0.
+/// (X-Toon backlight on the cow); before the tuning, 2.0 (backlight on the head).
 const MIN_MEAN_DIFFERENCE: f32 = 4.0;
 
 fn gpu_required() -> bool {

@@ -408,7 +408,7 @@ fn backlight_glow() -> Vec3 {
 }
 
 fn xtoon_backlight(x: f32, y: f32) -> Vec4 {
-    // White at the silhouette, a pale blue glow inward, gone by n·v ≈ 0.5.
+    // White at the silhouette, a pale blue glow inward, gone by y = 0.5.
     let rim = 1.0 - smoothstep(0.30, 0.50, y);
     let rim_colour = lit().lerp(backlight_glow(), smoothstep(0.06, 0.30, y));
     three_tone(x, 0.0).lerp(rim_colour, rim).extend(1.0)
