@@ -533,7 +533,7 @@ pub struct XToonBacklight {
     pub base_color: Color,
     /// Tone volume; `None` uses [`Preset::XToonBacklight`].
     pub tone_volume: Option<Handle<Image>>,
-    /// The exponent r on n·v; above 1 narrows the rim.
+    /// The exponent r on n·v; above 1 widens the rim.
     pub exponent: f32,
     /// Floor under n·l.
     pub ambient: f32,
