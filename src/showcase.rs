@@ -436,6 +436,9 @@ pub fn render_still(
     Ok(())
 }
 
+/// Where `xtoon render` (and the README pictures) look at the normalised mesh from.
+pub const RENDER_EYE: Vec3 = Vec3::new(0.0, 0.35, 3.1);
+
 /// `xtoon render`: renders the mesh file at `mesh_path` (centred, scaled to a 2-unit
 /// diagonal, seen from +z) in `style` and saves a PNG. `volume` is a tone-volume file
 /// (`.tone` descriptor or slice image) that replaces the style's preset.
@@ -456,7 +459,7 @@ pub fn render_mesh_file(
         None => None,
     };
     let camera = CameraStart {
-        eye: Vec3::new(0.0, 0.35, 3.1),
+        eye: RENDER_EYE,
         target: Vec3::ZERO,
     };
     render_still(size, camera, out, move |app| {

@@ -28,7 +28,7 @@ use crate::showcase::{
 pub const PICTURE_SIDE: u32 = 320;
 
 /// Where the camera of `xtoon render` (and of these pictures) stands; it looks at the origin.
-pub const CAMERA_EYE: Vec3 = Vec3::new(0.0, 0.35, 3.1);
+pub const CAMERA_EYE: Vec3 = crate::showcase::RENDER_EYE;
 
 /// The shared meshes pictured when a meshes folder is given, with the turn about +y that
 /// shows each from a telling side (spot faces −z, so it is turned to a three-quarter view).
