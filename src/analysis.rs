@@ -166,11 +166,12 @@ pub struct AnalysisSettings {
     /// Main-thread time per frame spent copying mesh data for analysis tasks (all meshes
     /// together; at least one chunk of 16 384 elements per frame is always copied).
     pub snapshot_budget: Duration,
-    /// Threads of the analysis's own pool; `None`: one per core.
+    /// Threads of the analysis's own pool; `None`: [`default_analysis_threads`], one
+    /// fewer than the cores.
     pub threads: Option<usize>,
-    /// Run the analysis on its own pool of threads at a lower scheduling priority (on
-    /// Linux, nice 10), so that when cores are short the app's threads preempt it instead
-    /// of waiting for a time slice. Off, with `threads` `None`, uses rayon's global pool.
+    /// Run the analysis on its own pool of threads at background priority (on Linux the
+    /// `SCHED_IDLE` class), so that when cores are short the app's threads preempt it at
+    /// once instead of waiting for a time slice. Off, with `threads` `None`, uses rayon's global pool.
     pub background_priority: bool,
 }
 
@@ -561,9 +562,7 @@ impl MeshAnalysisRegistry {
         if settings.threads.is_none() && !settings.background_priority {
             return Ok(None);
         }
-        let threads = settings.threads.unwrap_or_else(|| {
-            std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
-        });
+        let threads = settings.threads.unwrap_or_else(default_analysis_threads);
         let key = (threads.max(1), settings.background_priority);
         if let Some((current, pool)) = &self.pool
             && *current == key
@@ -576,7 +575,7 @@ impl MeshAnalysisRegistry {
             .thread_name(|i| format!("xtoon-analysis-{i}"))
             .start_handler(move |_| {
                 if background {
-                    lower_thread_priority();
+                    crate::background::lower_thread_priority();
                 }
             })
             .build()
@@ -587,23 +586,13 @@ impl MeshAnalysisRegistry {
     }
 }
 
-/// Nice value of the analysis threads with [`AnalysisSettings::background_priority`].
-const BACKGROUND_NICE: i32 = 10;
-
-/// Lowers the calling thread's scheduling priority. Linux keeps a nice value per thread,
-/// so this leaves the rest of the process alone; elsewhere it does nothing.
-fn lower_thread_priority() {
-    #[cfg(target_os = "linux")]
-    {
-        unsafe extern "C" {
-            fn setpriority(which: i32, who: u32, prio: i32) -> i32;
-        }
-        const PRIO_PROCESS: i32 = 0;
-        // SAFETY: `setpriority` only reads its integer arguments; `who = 0` names the
-        // calling thread. A failure (e.g. a sandbox forbidding it) leaves the priority as
-        // it was, which is harmless.
-        let _ = unsafe { setpriority(PRIO_PROCESS, 0, BACKGROUND_NICE) };
-    }
+/// One thread fewer than the cores (at least one): the app's main and render threads keep
+/// a core, so on a 2-core machine a frame never waits for a time slice behind the analysis.
+pub fn default_analysis_threads() -> usize {
+    std::thread::available_parallelism()
+        .map_or(1, std::num::NonZeroUsize::get)
+        .saturating_sub(1)
+        .max(1)
 }
 
 /// Cancels in-flight work; counts it.
@@ -812,7 +801,19 @@ fn evaluate(
             return;
         }
     };
-    let task = AsyncComputeTaskPool::get_or_init(TaskPool::new).spawn(async move {
+    let pool = match registry.thread_pool(settings) {
+        Ok(pool) => pool,
+        Err(error) => {
+            if let Some(entry) = registry.entries.get_mut(&id) {
+                fail(id, entry, error, messages, stats);
+            }
+            return;
+        }
+    };
+    let Some(entry) = registry.entries.get_mut(&id) else {
+        return;
+    };
+    let allocate = move || {
         let mut positions = Vec::new();
         positions.resize(vertex_count, [0.0f32; 3]);
         #[allow(
@@ -825,6 +826,14 @@ fn evaluate(
             indices
         });
         (positions, indices)
+    };
+    // Touching the pages is the slow part; it runs on the analysis pool (at background
+    // priority) so that it never competes with the app's threads for a core.
+    let task = AsyncComputeTaskPool::get_or_init(TaskPool::new).spawn(async move {
+        match &pool {
+            Some(pool) => pool.install(allocate),
+            None => allocate(),
+        }
     });
     entry.phase = Phase::Preparing(Preparing {
         needs: missing,
@@ -1089,14 +1098,14 @@ fn spawn_task(
     let vertex_count = snapshot.positions.len();
     let work = move || {
         let start = Instant::now();
-        let positions: Vec<Vec3> = snapshot
-            .positions
-            .iter()
-            .copied()
-            .map(Vec3::from_array)
-            .collect();
-        drop(snapshot.positions);
-        let run = || {
+        let run = move || {
+            let positions: Vec<Vec3> = snapshot
+                .positions
+                .iter()
+                .copied()
+                .map(Vec3::from_array)
+                .collect();
+            drop(snapshot.positions);
             analyze_cancellable(
                 &positions,
                 snapshot.indices.as_deref(),

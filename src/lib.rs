@@ -5,6 +5,7 @@
 //! third texture axis driven by per-vertex geometry (curvature, mesh saliency).
 
 pub mod analysis;
+mod background;
 pub mod bake;
 pub mod geometry;
 pub mod io;

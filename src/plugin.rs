@@ -107,7 +107,7 @@ impl XToonPlugin {
         self
     }
 
-    /// Threads of the analysis's own pool (`None`: rayon's global pool).
+    /// Threads of the analysis's own pool (`None`: one fewer than the cores, at least one).
     pub fn with_analysis_threads(mut self, threads: Option<usize>) -> Self {
         self.analysis.threads = threads;
         self

@@ -906,8 +906,11 @@ impl ToneVolumeLibrary {
             return handle.clone();
         }
         let handle = images.reserve_handle();
-        let task = AsyncComputeTaskPool::get_or_init(TaskPool::new)
-            .spawn(async move { source.volume().to_image() });
+        let task = AsyncComputeTaskPool::get_or_init(TaskPool::new).spawn(async move {
+            // A few milliseconds of work: at background priority it never holds up
+            // the frame in which the first style using it is attached.
+            crate::background::at_background_priority(|| source.volume().to_image())
+        });
         self.pending.push((handle.id(), task));
         self.handles.insert(source, handle.clone());
         handle
