@@ -177,7 +177,7 @@ pub fn mesh_from_triangles(positions: &[Vec3], indices: &[u32]) -> Mesh {
         Ok(surface) => surface
             .scatter(surface.normals())
             .iter()
-            .map(|n| n.as_vec3().to_array())
+            .map(|n| n.to_array())
             .collect(),
         Err(_) => vec![[0.0, 1.0, 0.0]; positions.len()],
     };

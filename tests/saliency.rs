@@ -552,7 +552,10 @@ fn principal_box_turns_with_the_model() {
     );
     let in_model_units = |m: &SurfaceMesh, o: &SaliencyOptions| saliency_epsilon(m, o) * m.scale();
     let ratio = in_model_units(&after, &exact()) / in_model_units(&before, &exact());
-    assert!((ratio - 1.0).abs() < 1e-4, "principal ε changed by {ratio}");
+    // The torus's two in-plane principal axes have equal variance, so rounding may turn
+    // the box within that plane; the box of a 96-gon changes by at most 1 − cos(π/96) ≈
+    // 5.4e-4 under such a turn, far below the axis-aligned box's growth checked next.
+    assert!((ratio - 1.0).abs() < 1e-3, "principal ε changed by {ratio}");
     let ratio = in_model_units(&after, &axis_aligned) / in_model_units(&before, &axis_aligned);
     assert!(ratio > 1.02, "the axis-aligned box should grow: {ratio}");
 }

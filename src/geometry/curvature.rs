@@ -6,10 +6,13 @@
 //!   accumulated per vertex in a rotated tangent frame, weighted by mixed Voronoi corner areas.
 //!   Each face's 3×3 normal equations are solved exactly in f64 (trimesh2 2.13 takes a
 //!   shortcut there that costs 8–26 % mean-curvature error on tori and ellipsoids).
-//! - [`CurvatureMethod::Smoothed`] (the default): the Rusinkiewicz tensors averaged over each
-//!   vertex's 2-ring with area × Gaussian weights, the Gaussian width set by the local mean edge
-//!   length. Raw per-face fits are noisy on irregular tessellations; this averaging is what
-//!   brings the error down there (see `docs/curvature.md`).
+//! - [`CurvatureMethod::Smoothed`] (the default): the Rusinkiewicz estimate, averaged twice
+//!   over each vertex's 1-ring (a 2-ring support) with area × `(1 − d²/R²)²` weights, R set
+//!   by the local mean edge length. Raw per-face fits are noisy on irregular tessellations;
+//!   this averaging is what brings the error down there (see `docs/curvature.md`). For speed
+//!   it carries tensors as 3D world-space tensors with a second-order transport correction
+//!   instead of rotating frames per neighbour (see [`Transport`]); it agrees with the
+//!   frame-rotating formulation to four digits on every accuracy test.
 //! - [`CurvatureMethod::Meyer`]: M. Meyer, M. Desbrun, P. Schröder, A. Barr, "Discrete
 //!   Differential-Geometry Operators for Triangulated 2-Manifolds", 2003: cotangent-Laplacian
 //!   mean curvature and angle-defect Gaussian curvature over mixed areas. No directions.
@@ -24,6 +27,7 @@ use std::str::FromStr;
 
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
+use wide::f32x8;
 
 use super::mesh::{PARALLEL_MIN, SurfaceMesh, par_map};
 
@@ -125,15 +129,7 @@ impl SurfaceMesh {
                 let tensors = self.rusinkiewicz_tensors();
                 self.principal_from_tensors(&tensors)
             }
-            CurvatureMethod::Smoothed => {
-                let mut tensors = self.rusinkiewicz_tensors();
-                let normals = &self.metric().normals;
-                let frames = par_map(normals.len(), |v| tangent_frame(normals[v]));
-                for _ in 0..SMOOTHING_PASSES {
-                    tensors = self.smooth_tensors(&tensors, &frames);
-                }
-                self.principal_from_tensors(&tensors)
-            }
+            CurvatureMethod::Smoothed => self.smoothed_curvature(),
             CurvatureMethod::Meyer => self.meyer_curvature(),
             CurvatureMethod::Taubin => {
                 let tensors = self.taubin_tensors();
@@ -142,46 +138,57 @@ impl SurfaceMesh {
         }
     }
 
+    /// Least-squares second fundamental form of face `f` (Rusinkiewicz 2004, section 3): the
+    /// normal equations of `[u v 0; 0 u v]·[kuu kuv kvv]ᵀ = [dn·t, dn·b]` over the three
+    /// edges, solved exactly in f64. The frame is `t` along edge 0, so that edge has
+    /// `(u, v) = (|e0|, 0)`; edges and normal differences each sum to zero around the face,
+    /// which gives the third of each for free.
+    #[inline]
+    fn face_fit(&self, f: &[u32; 3], normals: &[Vec3]) -> FaceFit {
+        let p = f.map(|i| self.positions[i as usize]);
+        let nv = f.map(|i| normals[i as usize].as_dvec3());
+        // Edge i runs between the two corners other than i.
+        let (e0, e1) = (p[2] - p[1], p[0] - p[2]);
+        let len0 = e0.length();
+        let cross = e0.cross(e1);
+        let cross_len = cross.length();
+        if len0 == 0.0 || cross_len == 0.0 || !(len0 * cross_len).is_finite() {
+            return FaceFit {
+                t: Vec3::ZERO,
+                b: Vec3::ZERO,
+                k: [0.0; 3],
+            };
+        }
+        let t = e0 / len0;
+        let n = cross / cross_len;
+        let b = n.cross(t);
+        let (u0, u1, v1) = (len0, e1.dot(t), e1.dot(b));
+        let (u2, v2) = (-u0 - u1, -v1);
+        let (dn0, dn1) = (nv[2] - nv[1], nv[0] - nv[2]);
+        let (dnu0, dnv0, dnu1, dnv1) = (dn0.dot(t), dn0.dot(b), dn1.dot(t), dn1.dot(b));
+        let (dnu2, dnv2) = (-dnu0 - dnu1, -dnv0 - dnv1);
+        let uu = u0 * u0 + u1 * u1 + u2 * u2;
+        let uv = u1 * v1 + u2 * v2;
+        let vv = v1 * v1 + v2 * v2;
+        let rhs = [
+            u0 * dnu0 + u1 * dnu1 + u2 * dnu2,
+            v1 * dnu1 + v2 * dnu2 + u0 * dnv0 + u1 * dnv1 + u2 * dnv2,
+            v1 * dnv1 + v2 * dnv2,
+        ];
+        FaceFit {
+            t: t.as_vec3(),
+            b: b.as_vec3(),
+            k: solve_fit(uu, uv, vv, rhs).map(|x| x as f32),
+        }
+    }
+
     fn face_fits(&self) -> Vec<FaceFit> {
         let normals = &self.metric().normals;
-        let fit = |f: &[u32; 3]| {
-            let p = f.map(|i| self.positions[i as usize]);
-            let nv = f.map(|i| normals[i as usize]);
-            // Edge i runs between the two corners other than i.
-            let e = [p[2] - p[1], p[0] - p[2], p[1] - p[0]];
-            let t = e[0].normalize_or_zero();
-            let n = e[0].cross(e[1]).normalize_or_zero();
-            let b = n.cross(t);
-            // Normal equations of [u v 0; 0 u v]·[kuu kuv kvv]ᵀ = [dn·t, dn·b] over 3 edges.
-            let (mut m00, mut m01, mut m11, mut m12, mut m22) = (0.0, 0.0, 0.0, 0.0, 0.0);
-            let mut rhs = [0.0f64; 3];
-            for i in 0..3 {
-                let u = e[i].dot(t);
-                let v = e[i].dot(b);
-                let dn = nv[(i + 2) % 3] - nv[(i + 1) % 3];
-                let dnu = dn.dot(t);
-                let dnv = dn.dot(b);
-                m00 += u * u;
-                m01 += u * v;
-                m11 += u * u + v * v;
-                m12 += u * v;
-                m22 += v * v;
-                rhs[0] += u * dnu;
-                rhs[1] += v * dnu + u * dnv;
-                rhs[2] += v * dnv;
-            }
-            let m = [[m00, m01, 0.0], [m01, m11, m12], [0.0, m12, m22]];
-            FaceFit {
-                t: t.as_vec3(),
-                b: b.as_vec3(),
-                k: solve_symmetric3(&m, &rhs).map(|x| x as f32),
-            }
-        };
-        if self.faces.len() >= PARALLEL_MIN {
-            self.faces.par_iter().map(fit).collect()
-        } else {
-            self.faces.iter().map(fit).collect()
-        }
+        self.faces
+            .par_iter()
+            .with_min_len(PARALLEL_MIN)
+            .map(|f| self.face_fit(f, normals))
+            .collect()
     }
 
     /// Raw Rusinkiewicz 2004 per-vertex tensors, each in the frame
@@ -190,13 +197,13 @@ impl SurfaceMesh {
         let fits = self.face_fits();
         let metric = self.metric();
         par_map(self.vertex_count(), |v| {
-            let normal = metric.normals[v];
+            let normal = metric.normals[v].as_dvec3();
             let (u, w) = tangent_frame(normal);
             let mut k = [0.0; 3];
             let mut weight = 0.0;
-            for &f in self.vertex_faces(v) {
-                let fit = &fits[f as usize];
-                let a = metric.corner_areas[f as usize][self.corner_of(f, v)];
+            for (f, c) in self.vertex_face_corners(v) {
+                let fit = &fits[f];
+                let a = f64::from(metric.corner_areas[f][c]);
                 let (t, b) = (fit.t.as_dvec3(), fit.b.as_dvec3());
                 let kf = reexpress(u, w, normal, t, b, t.cross(b), fit.k.map(f64::from));
                 k[0] += a * kf[0];
@@ -212,52 +219,112 @@ impl SurfaceMesh {
         })
     }
 
-    /// One pass of area × kernel weighted averaging of the 1-ring's tensors (the vertex
-    /// included), kernel radius [`SMOOTHING_RADIUS`] × the vertex's mean edge length. Each neighbour's
-    /// tensor is re-expressed in this vertex's frame by the same minimal rotation that the
-    /// per-face accumulation uses.
-    fn smooth_tensors(&self, tensors: &[[f64; 3]], frames: &[(DVec3, DVec3)]) -> Vec<[f64; 3]> {
+    /// The default estimator. Per face, the fitted tensor becomes a world-space tensor; per
+    /// vertex these are accumulated with corner-area weights ([`Transport`]) and read out in
+    /// the vertex's tangent plane, then averaged [`SMOOTHING_PASSES`] times over the 1-ring
+    /// (the vertex included) with weights `area_j · (1 − d²/R²)²`, R = [`SMOOTHING_RADIUS`] ×
+    /// the vertex's mean edge length. A neighbour whose normal turns away by 90° or more lies
+    /// across a crease or fold and is left out.
+    fn smoothed_curvature(&self) -> Curvature {
         let metric = self.metric();
-        par_map(self.vertex_count(), |v| {
-            let own = tensors[v];
-            let ring = self.neighbors(v);
-            let normal = metric.normals[v];
-            let radius = SMOOTHING_RADIUS * metric.mean_edge[v];
-            if ring.is_empty() || normal == DVec3::ZERO || radius <= 0.0 {
-                return own;
+        let n = self.vertex_count();
+        let normals = &metric.normals;
+        let faces: Vec<WorldTensor> = self
+            .faces
+            .par_iter()
+            .with_min_len(PARALLEL_MIN)
+            .map(|f| {
+                let fit = self.face_fit(f, normals);
+                WorldTensor {
+                    tensor: embed(fit.t, fit.b, fit.k),
+                    normal: fit.t.cross(fit.b),
+                }
+            })
+            .collect();
+        let raw: Vec<Sym> = par_map(n, |v| {
+            let frame = Frame::new(normals[v]);
+            let mut sum = Transport::default();
+            for (f, c) in self.vertex_face_corners(v) {
+                sum.add(metric.corner_areas[f][c], &faces[f].tensor, faces[f].normal);
             }
-            let p = self.positions[v];
-            let (u, w) = frames[v];
-            let inv_radius_sq = 1.0 / (radius * radius);
-            let own_weight = metric.point_areas[v];
-            let mut k = own.map(|x| x * own_weight);
-            let mut weight = own_weight;
-            for &j in ring {
+            frame.embed(sum.read(&frame))
+        });
+        drop(faces);
+        let weights = self.smoothing_weights();
+        let smooth = |tensors: &[Sym], v: usize, frame: &Frame| {
+            let mut sum = Transport::default();
+            sum.add(metric.point_areas[v] as f32, &tensors[v], normals[v]);
+            let span = self.neighbor_span(v);
+            for (&j, &w) in self.neighbors[span.clone()].iter().zip(&weights[span]) {
                 let j = j as usize;
-                let nj = metric.normals[j];
-                // A neighbour whose normal turns away by more than 90° lies across a crease
-                // or a fold, not on the same sheet.
-                if nj.dot(normal) <= 0.0 {
-                    continue;
-                }
-                let falloff = 1.0 - self.positions[j].distance_squared(p) * inv_radius_sq;
-                if falloff <= 0.0 {
-                    continue;
-                }
-                let wj = metric.point_areas[j] * falloff * falloff;
-                let (uj, vj) = frames[j];
-                let kj = reexpress(u, w, normal, uj, vj, nj, tensors[j]);
-                k[0] += wj * kj[0];
-                k[1] += wj * kj[1];
-                k[2] += wj * kj[2];
-                weight += wj;
+                sum.add(w, &tensors[j], normals[j]);
             }
-            if weight > 0.0 {
-                k.map(|x| x / weight)
-            } else {
-                own
+            sum.read(frame)
+        };
+        let mut tensors = raw;
+        for _ in 1..SMOOTHING_PASSES {
+            tensors = par_map(n, |v| {
+                let frame = Frame::new(normals[v]);
+                frame.embed(smooth(&tensors, v, &frame))
+            });
+        }
+        // The last pass goes straight to principal curvatures.
+        Curvature::from_fn(n, self.scale, |v| {
+            let frame = Frame::new(normals[v]);
+            if frame.n == Vec3::ZERO {
+                return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
+            let k = smooth(&tensors, v, &frame).map(f64::from);
+            principal(
+                k,
+                frame.u.as_dvec3(),
+                frame.w.as_dvec3(),
+                frame.n.as_dvec3(),
+            )
         })
+    }
+
+    /// Smoothing weight of every 1-ring neighbour, aligned with the flat neighbour array
+    /// (computed once, used by every pass).
+    fn smoothing_weights(&self) -> Vec<f32> {
+        let metric = self.metric();
+        let normals = &metric.normals;
+        let mut weights = vec![0.0f32; self.neighbors.len()];
+        let fill = |vertices: std::ops::Range<usize>, out: &mut [f32]| {
+            let base = self.neighbor_offsets[vertices.start] as usize;
+            for v in vertices {
+                let radius = SMOOTHING_RADIUS * metric.mean_edge[v];
+                if radius <= 0.0 {
+                    continue;
+                }
+                let inv_radius_sq = 1.0 / (radius * radius);
+                let p = self.positions[v];
+                let span = self.neighbor_span(v);
+                let slots = &mut out[span.start - base..span.end - base];
+                for (slot, &j) in slots.iter_mut().zip(&self.neighbors[span]) {
+                    let j = j as usize;
+                    let falloff = 1.0 - self.positions[j].distance_squared(p) * inv_radius_sq;
+                    if falloff > 0.0 && normals[j].dot(normals[v]) > 0.0 {
+                        *slot = (metric.point_areas[j] * falloff * falloff) as f32;
+                    }
+                }
+            }
+        };
+        // Chunks of whole vertices, so each task owns a contiguous range of the flat array.
+        let vertex_count = self.vertex_count();
+        let mut chunks = Vec::new();
+        let mut rest: &mut [f32] = &mut weights;
+        for start in (0..vertex_count).step_by(PARALLEL_MIN) {
+            let end = (start + PARALLEL_MIN).min(vertex_count);
+            let len = (self.neighbor_offsets[end] - self.neighbor_offsets[start]) as usize;
+            let (head, tail) = rest.split_at_mut(len);
+            chunks.push((start..end, head));
+            rest = tail;
+        }
+        chunks
+            .into_par_iter()
+            .for_each(|(vertices, out)| fill(vertices, out));
+        weights
     }
 
     /// Taubin 1995: M = Σ w_ij κ_ij T_ij T_ijᵀ over the 1-ring, with κ_ij the normal
@@ -268,10 +335,10 @@ impl SurfaceMesh {
         let face_areas: Vec<f64> = metric
             .corner_areas
             .iter()
-            .map(|c| c[0] + c[1] + c[2])
+            .map(|c| f64::from(c[0] + c[1] + c[2]))
             .collect();
         par_map(self.vertex_count(), |v| {
-            let normal = metric.normals[v];
+            let normal = metric.normals[v].as_dvec3();
             let (u, w) = tangent_frame(normal);
             let p = self.positions[v];
             let mut m = [0.0; 3];
@@ -330,20 +397,25 @@ impl SurfaceMesh {
                 laplace[f[b] as usize] -= cot * d;
             }
         }
-        let mut out = Curvature::with_len(n);
-        for v in 0..n {
+        let mean_and_gauss = |v: usize| {
             let area = metric.point_areas[v];
             if area <= 0.0 {
-                continue;
+                return (0.0, 0.0);
             }
             // Σ cot·(p_j − p_i) = 2A·Δp and Δp = −2H·n.
-            let h = -laplace[v].dot(metric.normals[v]) / (4.0 * area);
+            let h = -laplace[v].dot(metric.normals[v].as_dvec3()) / (4.0 * area);
             let defect = if self.boundary[v] { PI } else { 2.0 * PI } - angle_sum[v];
-            let kg = defect / area;
+            (h, defect / area)
+        };
+        let mut out = Curvature::from_fn(n, self.scale, |v| {
+            let (h, kg) = mean_and_gauss(v);
             let disc = (h * h - kg).max(0.0).sqrt();
-            out.set(v, h + disc, h - disc, DVec3::ZERO, DVec3::ZERO, self.scale);
-            out.gauss[v] = finite_f32(kg / (self.scale * self.scale));
-            out.mean[v] = finite_f32(h / self.scale);
+            (h + disc, h - disc, DVec3::ZERO, DVec3::ZERO)
+        });
+        // The angle defect is the Gaussian curvature even where it exceeds H² (where k1·k2
+        // of the clamped principal values would not be).
+        for (v, gauss) in out.gauss.iter_mut().enumerate() {
+            *gauss = finite_f32(mean_and_gauss(v).1 / (self.scale * self.scale));
         }
         out
     }
@@ -351,30 +423,33 @@ impl SurfaceMesh {
     /// Diagonalises each tangent tensor and converts to input units.
     fn principal_from_tensors(&self, tensors: &[[f64; 3]]) -> Curvature {
         let normals = &self.metric().normals;
-        let principal: Vec<(f64, f64, DVec3, DVec3)> = par_map(tensors.len(), |v| {
-            let normal = normals[v];
+        Curvature::from_fn(tensors.len(), self.scale, |v| {
+            let normal = normals[v].as_dvec3();
             if normal == DVec3::ZERO {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
             let (u, w) = tangent_frame(normal);
-            let [a, b, c] = tensors[v];
-            let half_diff = 0.5 * (a - c);
-            let radius = half_diff.hypot(b);
-            let mid = 0.5 * (a + c);
-            let k1 = mid + radius;
-            // Eigenvector of [[a, b], [b, c]] for k1: (b, k1 − a) or (k1 − c, b), whichever
-            // is better conditioned; umbilic points (radius 0) take u.
-            let (x, y) = if a >= c { (k1 - c, b) } else { (b, k1 - a) };
-            let len = x.hypot(y);
-            let d1 = if len > 0.0 { (u * x + w * y) / len } else { u };
-            (k1, mid - radius, d1, normal.cross(d1))
-        });
-        let mut out = Curvature::with_len(tensors.len());
-        for (v, (k1, k2, d1, d2)) in principal.into_iter().enumerate() {
-            out.set(v, k1, k2, d1, d2, self.scale);
-        }
-        out
+            principal(tensors[v], u, w, normal)
+        })
     }
+}
+
+/// Eigen-decomposition of the tangent tensor `[a, b, c]` (frame `u`, `w`, normal `n`):
+/// `(k1, k2, d1, d2)` with k1 ≥ k2.
+#[inline]
+fn principal([a, b, c]: [f64; 3], u: DVec3, w: DVec3, n: DVec3) -> (f64, f64, DVec3, DVec3) {
+    let half_diff = 0.5 * (a - c);
+    // Plain sqrt, not `hypot`: the tensors are in normalised units, far from overflow, and
+    // libm's hypot was 5 % of the default estimator's time.
+    let radius = (half_diff * half_diff + b * b).sqrt();
+    let mid = 0.5 * (a + c);
+    let k1 = mid + radius;
+    // Eigenvector of [[a, b], [b, c]] for k1: (b, k1 − a) or (k1 − c, b), whichever is
+    // better conditioned; umbilic points (radius 0) take u.
+    let (x, y) = if a >= c { (k1 - c, b) } else { (b, k1 - a) };
+    let len = (x * x + y * y).sqrt();
+    let d1 = if len > 0.0 { (u * x + w * y) / len } else { u };
+    (k1, mid - radius, d1, n.cross(d1))
 }
 
 /// An orthonormal tangent frame `(u, v)` with `u × v = n`, from the normal alone (Duff et
@@ -394,26 +469,43 @@ fn tangent_frame(n: DVec3) -> (DVec3, DVec3) {
 }
 
 impl Curvature {
-    fn with_len(n: usize) -> Self {
-        Self {
+    /// Fills every output from `principal(v) = (k1, k2, d1, d2)` in normalised units,
+    /// converting to input units (`scale`: the normalisation's length unit).
+    fn from_fn(
+        n: usize,
+        scale: f64,
+        principal: impl Fn(usize) -> (f64, f64, DVec3, DVec3) + Sync,
+    ) -> Self {
+        let mut out = Self {
             k1: vec![0.0; n],
             k2: vec![0.0; n],
             mean: vec![0.0; n],
             gauss: vec![0.0; n],
             dir1: vec![Vec3::ZERO; n],
             dir2: vec![Vec3::ZERO; n],
-        }
-    }
-
-    /// Stores normalised-unit curvatures `k1 ≥ k2` as input units.
-    fn set(&mut self, v: usize, k1: f64, k2: f64, d1: DVec3, d2: DVec3, scale: f64) {
-        let (k1, k2) = (k1 / scale, k2 / scale);
-        self.k1[v] = finite_f32(k1);
-        self.k2[v] = finite_f32(k2);
-        self.mean[v] = finite_f32(0.5 * (k1 + k2));
-        self.gauss[v] = finite_f32(k1 * k2);
-        self.dir1[v] = d1.as_vec3();
-        self.dir2[v] = d2.as_vec3();
+        };
+        (
+            out.k1.par_iter_mut(),
+            out.k2.par_iter_mut(),
+            out.mean.par_iter_mut(),
+            out.gauss.par_iter_mut(),
+            out.dir1.par_iter_mut(),
+            out.dir2.par_iter_mut(),
+        )
+            .into_par_iter()
+            .with_min_len(PARALLEL_MIN)
+            .enumerate()
+            .for_each(|(v, (k1_out, k2_out, mean, gauss, dir1, dir2))| {
+                let (k1, k2, d1, d2) = principal(v);
+                let (k1, k2) = (k1 / scale, k2 / scale);
+                *k1_out = finite_f32(k1);
+                *k2_out = finite_f32(k2);
+                *mean = finite_f32(0.5 * (k1 + k2));
+                *gauss = finite_f32(k1 * k2);
+                *dir1 = d1.as_vec3();
+                *dir2 = d2.as_vec3();
+            });
+        out
     }
 }
 
@@ -463,28 +555,164 @@ fn rotate_into_plane(u: DVec3, v: DVec3, from: DVec3, to: DVec3) -> (DVec3, DVec
     (u - bisector * u.dot(to), v - bisector * v.dot(to))
 }
 
-/// Solves the symmetric positive semi-definite 3×3 system exactly (Cramer's rule in f64),
-/// falling back to zero curvature when it is singular (a degenerate face).
-fn solve_symmetric3(m: &[[f64; 3]; 3], rhs: &[f64; 3]) -> [f64; 3] {
-    let det = |a: &[[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
-    };
-    let d = det(m);
-    let scale = m[0][0].max(m[1][1]).max(m[2][2]);
+/// Solves the fit's normal equations `[[uu, uv, 0], [uv, uu + vv, uv], [0, uv, vv]]·k = rhs`
+/// exactly in f64 by the adjugate (one division), falling back to zero curvature when the
+/// system is singular (a degenerate face).
+#[inline]
+fn solve_fit(uu: f64, uv: f64, vv: f64, rhs: [f64; 3]) -> [f64; 3] {
+    let (a, b, c, d, e) = (uu, uv, uu + vv, uv, vv);
+    let cofactor00 = c * e - d * d;
+    let det = a * cofactor00 - b * b * e;
+    let scale = a.max(c).max(e);
     // Also catches NaN: a face whose normals are undefined contributes nothing.
-    let well_conditioned = d.abs() > 1e-14 * scale * scale * scale;
+    let well_conditioned = det.abs() > 1e-14 * scale * scale * scale;
     if !well_conditioned {
         return [0.0; 3];
     }
-    let mut out = [0.0; 3];
-    for (col, slot) in out.iter_mut().enumerate() {
-        let mut a = *m;
-        for row in 0..3 {
-            a[row][col] = rhs[row];
+    let inverse = 1.0 / det;
+    // The adjugate of the symmetric matrix [[a, b, 0], [b, c, d], [0, d, e]].
+    let (adj01, adj02, adj11, adj12, adj22) = (-b * e, b * d, a * e, -a * d, a * c - b * b);
+    [
+        (cofactor00 * rhs[0] + adj01 * rhs[1] + adj02 * rhs[2]) * inverse,
+        (adj01 * rhs[0] + adj11 * rhs[1] + adj12 * rhs[2]) * inverse,
+        (adj02 * rhs[0] + adj12 * rhs[1] + adj22 * rhs[2]) * inverse,
+    ]
+}
+
+/// Symmetric 3×3 tensor in world coordinates, components `xx xy xz yy yz zz`.
+type Sym = [f32; 6];
+
+/// A face's fitted tensor in world coordinates, with the face normal.
+#[derive(Clone, Copy)]
+struct WorldTensor {
+    tensor: Sym,
+    normal: Vec3,
+}
+
+/// A vertex's tangent frame in f32.
+struct Frame {
+    u: Vec3,
+    w: Vec3,
+    n: Vec3,
+}
+
+impl Frame {
+    /// The same frame as [`tangent_frame`], in f32.
+    #[inline(always)]
+    fn new(n: Vec3) -> Self {
+        if n == Vec3::ZERO {
+            return Frame {
+                u: Vec3::X,
+                w: Vec3::Y,
+                n,
+            };
         }
-        *slot = det(&a) / d;
+        let sign = 1f32.copysign(n.z);
+        let a = -1.0 / (sign + n.z);
+        let b = n.x * n.y * a;
+        Frame {
+            u: Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+            w: Vec3::new(b, sign + n.y * n.y * a, -n.y),
+            n,
+        }
     }
-    out
+
+    /// The world tensor of the tangent tensor `[kuu, kuv, kww]` in this frame.
+    #[inline(always)]
+    fn embed(&self, k: [f32; 3]) -> Sym {
+        embed(self.u, self.w, k)
+    }
+}
+
+/// `kuu·t tᵀ + kuv·(t bᵀ + b tᵀ) + kvv·b bᵀ`, computed as `t pᵀ + b qᵀ` with
+/// `p = kuu·t + kuv·b`, `q = kuv·t + kvv·b`.
+#[inline(always)]
+fn embed(t: Vec3, b: Vec3, [kuu, kuv, kvv]: [f32; 3]) -> Sym {
+    let p = t * kuu + b * kuv;
+    let q = t * kuv + b * kvv;
+    [
+        t.x * p.x + b.x * q.x,
+        t.x * p.y + b.x * q.y,
+        t.x * p.z + b.x * q.z,
+        t.y * p.y + b.y * q.y,
+        t.y * p.z + b.y * q.z,
+        t.z * p.z + b.z * q.z,
+    ]
+}
+
+#[inline(always)]
+fn sym_mul(m: &Sym, x: Vec3) -> Vec3 {
+    Vec3::new(
+        m[0] * x.x + m[1] * x.y + m[2] * x.z,
+        m[1] * x.x + m[3] * x.y + m[4] * x.z,
+        m[2] * x.x + m[4] * x.y + m[5] * x.z,
+    )
+}
+
+/// A weighted sum of tangent tensors from nearby tangent planes, read out in a receiving
+/// tangent plane as if each had been rotated into it (Rusinkiewicz 2004, section 3), but
+/// without a rotation per neighbour.
+///
+/// A sender's tensor S (tangent to its normal m) read through the minimal rotation that takes
+/// the receiver's plane (normal n) to m gives, for tangent vectors x, y of the receiver,
+///
+/// `Q(x, y) = xᵀS y − [(y·m)(xᵀS n) + (x·m)(yᵀS n)] / (1 + n·m) + O(θ⁴)`,
+///
+/// θ being the angle between the normals (the dropped term is `(x·m)(y·m)(nᵀS n)/(1+n·m)²`,
+/// and `1/(1 + n·m) = ½ + O(θ²)` on a term that is already O(θ²)). Both remaining terms are
+/// linear in S and in m ⊗ S, so senders are summed as `A = Σ w S` and `C_k = Σ w m_k S`
+/// (24 floats) and the receiver's normal enters only at [`Transport::read`]:
+/// `M = A − ½(G + Gᵀ)` with row k of G = `C_k n`, and `Q(x, y) = xᵀM y / Σ w`. Plain
+/// projection (dropping the bracket) would shrink every neighbour by O(θ²), a bias of
+/// 0.06–0.3 % on the regular accuracy meshes; with it the result matches the per-neighbour
+/// rotation to four digits.
+#[derive(Default)]
+struct Transport {
+    a: f32x8,
+    c: [f32x8; 3],
+    weight: f32,
+}
+
+impl Transport {
+    /// Adds `weight ×` a sender: four 8-lane multiply-adds (two lanes idle).
+    #[inline(always)]
+    fn add(&mut self, weight: f32, tensor: &Sym, normal: Vec3) {
+        self.weight += weight;
+        let [xx, xy, xz, yy, yz, zz] = *tensor;
+        let s = f32x8::new([xx, xy, xz, yy, yz, zz, 0.0, 0.0]);
+        self.a += s * f32x8::splat(weight);
+        self.c[0] += s * f32x8::splat(weight * normal.x);
+        self.c[1] += s * f32x8::splat(weight * normal.y);
+        self.c[2] += s * f32x8::splat(weight * normal.z);
+    }
+
+    /// The tangent tensor `[kuu, kuw, kww]` in `frame`: the weighted mean of the senders.
+    #[inline(always)]
+    fn read(&self, frame: &Frame) -> [f32; 3] {
+        if self.weight <= 0.0 {
+            return [0.0; 3];
+        }
+        let n = frame.n;
+        let lanes = |x: f32x8| -> Sym {
+            let x = x.to_array();
+            [x[0], x[1], x[2], x[3], x[4], x[5]]
+        };
+        let g = self.c.map(|c| sym_mul(&lanes(c), n));
+        let a = lanes(self.a);
+        let m: Sym = [
+            a[0] - g[0].x,
+            a[1] - 0.5 * (g[0].y + g[1].x),
+            a[2] - 0.5 * (g[0].z + g[2].x),
+            a[3] - g[1].y,
+            a[4] - 0.5 * (g[1].z + g[2].y),
+            a[5] - g[2].z,
+        ];
+        let inverse = 1.0 / self.weight;
+        let mu = sym_mul(&m, frame.u);
+        [
+            mu.dot(frame.u) * inverse,
+            mu.dot(frame.w) * inverse,
+            sym_mul(&m, frame.w).dot(frame.w) * inverse,
+        ]
+    }
 }

@@ -87,6 +87,9 @@ pub struct SurfaceMesh {
     /// CSR: faces incident to each vertex.
     pub(crate) vertex_face_offsets: Vec<u32>,
     pub(crate) vertex_faces: Vec<u32>,
+    /// Which corner (0, 1, 2) of `vertex_faces[i]` its vertex is, aligned with `vertex_faces`,
+    /// so per-vertex loops need not search the face for it.
+    pub(crate) vertex_corners: Vec<u8>,
     /// CSR: distinct edge-neighbours of each vertex.
     pub(crate) neighbor_offsets: Vec<u32>,
     pub(crate) neighbors: Vec<u32>,
@@ -99,9 +102,11 @@ pub struct SurfaceMesh {
 /// Per-vertex and per-corner metric data of a [`SurfaceMesh`].
 #[derive(Debug, Clone)]
 pub(crate) struct Metric {
-    pub(crate) normals: Vec<DVec3>,
-    /// Mixed Voronoi area of each face corner (Meyer et al. 2003).
-    pub(crate) corner_areas: Vec<[f64; 3]>,
+    /// Unit vertex normals in f32: ample for every estimator, and half the memory traffic.
+    pub(crate) normals: Vec<Vec3>,
+    /// Mixed Voronoi area of each face corner (Meyer et al. 2003); f32 is ample for
+    /// weights and halves the memory of the largest per-face array.
+    pub(crate) corner_areas: Vec<[f32; 3]>,
     pub(crate) point_areas: Vec<f64>,
     /// Mean length of the edges at each vertex (0 for isolated vertices).
     pub(crate) mean_edge: Vec<f64>,
@@ -186,7 +191,7 @@ impl SurfaceMesh {
         input_triangles: usize,
     ) -> Self {
         let n = positions.len();
-        let (vertex_face_offsets, vertex_faces) = vertex_face_csr(n, &faces);
+        let (vertex_face_offsets, vertex_faces, vertex_corners) = vertex_face_csr(n, &faces);
         let (neighbor_offsets, neighbors, boundary) =
             neighbor_csr(n, &faces, &vertex_face_offsets, &vertex_faces);
         Self {
@@ -198,6 +203,7 @@ impl SurfaceMesh {
             input_triangles,
             vertex_face_offsets,
             vertex_faces,
+            vertex_corners,
             neighbor_offsets,
             neighbors,
             boundary,
@@ -217,45 +223,46 @@ impl SurfaceMesh {
     pub(crate) fn metric(&self) -> &Metric {
         self.metric.get_or_init(|| {
             let corner_areas = corner_areas(&self.positions, &self.faces);
-            let per_vertex = par_map(self.vertex_count(), |v| {
-                let p = self.positions[v];
-                let mut normal = DVec3::ZERO;
-                let mut area = 0.0;
-                for &f in self.vertex_faces(v) {
-                    let face = self.faces[f as usize];
-                    let c = self.corner_of(f, v);
-                    let e1 = self.positions[face[(c + 1) % 3] as usize] - p;
-                    let e2 = self.positions[face[(c + 2) % 3] as usize] - p;
-                    // Max (1999) weights, exact for vertices on a sphere.
-                    normal += e1.cross(e2) / (e1.length_squared() * e2.length_squared());
-                    area += corner_areas[f as usize][c];
-                }
-                let ring = self.neighbors(v);
-                let mean_edge = if ring.is_empty() {
-                    0.0
-                } else {
-                    ring.iter()
-                        .map(|&j| self.positions[j as usize].distance(p))
-                        .sum::<f64>()
-                        / ring.len() as f64
-                };
-                (
-                    normal.try_normalize().unwrap_or(DVec3::ZERO),
-                    area,
-                    mean_edge,
-                )
-            });
+            let n = self.vertex_count();
             let mut metric = Metric {
-                normals: Vec::with_capacity(per_vertex.len()),
+                normals: vec![Vec3::ZERO; n],
                 corner_areas,
-                point_areas: Vec::with_capacity(per_vertex.len()),
-                mean_edge: Vec::with_capacity(per_vertex.len()),
+                point_areas: vec![0.0; n],
+                mean_edge: vec![0.0; n],
             };
-            for (n, a, e) in per_vertex {
-                metric.normals.push(n);
-                metric.point_areas.push(a);
-                metric.mean_edge.push(e);
-            }
+            let corner_areas = &metric.corner_areas;
+            (
+                metric.normals.par_iter_mut(),
+                metric.point_areas.par_iter_mut(),
+                metric.mean_edge.par_iter_mut(),
+            )
+                .into_par_iter()
+                .with_min_len(PARALLEL_MIN)
+                .enumerate()
+                .for_each(|(v, (normal_out, area_out, edge_out))| {
+                    let p = self.positions[v];
+                    let mut normal = DVec3::ZERO;
+                    let mut area = 0.0;
+                    for (f, c) in self.vertex_face_corners(v) {
+                        let face = self.faces[f];
+                        let e1 = self.positions[face[(c + 1) % 3] as usize] - p;
+                        let e2 = self.positions[face[(c + 2) % 3] as usize] - p;
+                        // Max (1999) weights, exact for vertices on a sphere.
+                        normal += e1.cross(e2) / (e1.length_squared() * e2.length_squared());
+                        area += f64::from(corner_areas[f][c]);
+                    }
+                    let ring = self.neighbors(v);
+                    *edge_out = if ring.is_empty() {
+                        0.0
+                    } else {
+                        ring.iter()
+                            .map(|&j| self.positions[j as usize].distance(p))
+                            .sum::<f64>()
+                            / ring.len() as f64
+                    };
+                    *normal_out = normal.try_normalize().unwrap_or(DVec3::ZERO).as_vec3();
+                    *area_out = area;
+                });
             metric
         })
     }
@@ -307,7 +314,7 @@ impl SurfaceMesh {
 
     /// Unit vertex normals (Max 1999 weighting), zero for isolated vertices.
     /// Length: surface vertex count.
-    pub fn normals(&self) -> &[DVec3] {
+    pub fn normals(&self) -> &[Vec3] {
         &self.metric().normals
     }
 
@@ -341,17 +348,21 @@ impl SurfaceMesh {
             .collect()
     }
 
-    /// Which corner (0, 1, 2) of face `f` is vertex `v`.
+    /// Faces incident to surface vertex `v`, each with the corner (0, 1, 2) that `v` is.
     #[inline]
-    pub(crate) fn corner_of(&self, f: u32, v: usize) -> usize {
-        let face = self.faces[f as usize];
-        if face[0] as usize == v {
-            0
-        } else if face[1] as usize == v {
-            1
-        } else {
-            2
-        }
+    pub(crate) fn vertex_face_corners(&self, v: usize) -> impl Iterator<Item = (usize, usize)> {
+        let span = self.vertex_face_offsets[v] as usize..self.vertex_face_offsets[v + 1] as usize;
+        self.vertex_faces[span.clone()]
+            .iter()
+            .zip(&self.vertex_corners[span])
+            .map(|(&f, &c)| (f as usize, c as usize))
+    }
+
+    /// Where the 1-ring of `v` lies in the flat neighbour array, for per-edge data stored
+    /// alongside it.
+    #[inline]
+    pub(crate) fn neighbor_span(&self, v: usize) -> std::ops::Range<usize> {
+        self.neighbor_offsets[v] as usize..self.neighbor_offsets[v + 1] as usize
     }
 }
 
@@ -455,7 +466,7 @@ fn non_degenerate_faces(positions: &[DVec3], map: &[u32], indices: &[u32]) -> Ve
         .collect()
 }
 
-fn vertex_face_csr(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+fn vertex_face_csr(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>, Vec<u8>) {
     let mut offsets = vec![0u32; n + 1];
     for f in faces {
         for &v in f {
@@ -467,13 +478,16 @@ fn vertex_face_csr(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
     }
     let mut fill = offsets.clone();
     let mut incident = vec![0u32; offsets[n] as usize];
+    let mut corners = vec![0u8; offsets[n] as usize];
     for (fi, f) in faces.iter().enumerate() {
-        for &v in f {
-            incident[fill[v as usize] as usize] = fi as u32;
+        for (c, &v) in f.iter().enumerate() {
+            let slot = fill[v as usize] as usize;
+            incident[slot] = fi as u32;
+            corners[slot] = c as u8;
             fill[v as usize] += 1;
         }
     }
-    (offsets, incident)
+    (offsets, incident, corners)
 }
 
 /// Distinct 1-ring neighbours per vertex, and whether the vertex touches an edge that does
@@ -529,7 +543,7 @@ fn neighbor_csr(
 /// Mixed Voronoi areas of the three corners of each face (Meyer et al. 2003, section 3.3):
 /// the Voronoi region for non-obtuse triangles; half the area at an obtuse corner and a
 /// quarter at the others.
-fn corner_areas(positions: &[DVec3], faces: &[[u32; 3]]) -> Vec<[f64; 3]> {
+fn corner_areas(positions: &[DVec3], faces: &[[u32; 3]]) -> Vec<[f32; 3]> {
     let corner = |f: &[u32; 3]| {
         let p = [
             positions[f[0] as usize],
@@ -550,7 +564,7 @@ fn corner_areas(positions: &[DVec3], faces: &[[u32; 3]]) -> Vec<[f64; 3]> {
             l2[1] * (l2[2] + l2[0] - l2[1]),
             l2[2] * (l2[0] + l2[1] - l2[2]),
         ];
-        if w[0] <= 0.0 {
+        let areas = if w[0] <= 0.0 {
             [0.5 * area, 0.25 * area, 0.25 * area]
         } else if w[1] <= 0.0 {
             [0.25 * area, 0.5 * area, 0.25 * area]
@@ -559,7 +573,8 @@ fn corner_areas(positions: &[DVec3], faces: &[[u32; 3]]) -> Vec<[f64; 3]> {
         } else {
             let s = 0.5 * area / (w[0] + w[1] + w[2]);
             [s * (w[1] + w[2]), s * (w[2] + w[0]), s * (w[0] + w[1])]
-        }
+        };
+        areas.map(|a| a as f32)
     };
     if faces.len() >= PARALLEL_MIN {
         faces.par_iter().map(corner).collect()
