@@ -660,3 +660,89 @@ fn out_focus_spheres_blend_like_the_mirror() {
         }
     });
 }
+
+/// Two cards in one mesh facing the camera, the near one listed first in the index buffer
+/// (so drawn first). Each at depth `depths[i]`, centred on the view axis; the far card is
+/// larger, so its rim shows around the near one.
+fn stacked_cards(camera_z: f32, depths: [f32; 2], half_sizes: [f32; 2]) -> Mesh {
+    let mut positions = Vec::new();
+    let mut indices = Vec::new();
+    for (depth, half) in depths.into_iter().zip(half_sizes) {
+        let z = camera_z - depth;
+        let base = positions.len() as u32;
+        positions.extend([
+            [-half, -half, z],
+            [half, -half, z],
+            [half, half, z],
+            [-half, half, z],
+        ]);
+        indices.extend([base, base + 1, base + 2, base, base + 2, base + 3]);
+    }
+    let normals = vec![[0.0, 0.0, 1.0]; positions.len()];
+    Mesh::new(
+        bevy::mesh::PrimitiveTopology::TriangleList,
+        bevy::asset::RenderAssetUsages::default(),
+    )
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, positions)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
+    .with_inserted_indices(bevy::mesh::Indices::U32(indices))
+}
+
+#[test]
+fn out_focus_mesh_hides_its_own_far_parts() {
+    // Red near, blue far (y = depth), opaque: wherever the cards overlap the near card's
+    // red must win, although the far card is drawn after it. Bevy's transparent pass does
+    // not write depth, so this needs `blend_depth_write`; with it off the far card wins.
+    let red = [230, 40, 40, 255];
+    let blue = [40, 70, 230, 255];
+    for depth_write in [true, false] {
+        let name = format!("out_focus_self_occlusion_{depth_write}");
+        let centre = with_renderer(&name.clone(), move |renderer| {
+            let world = renderer.world_mut();
+            let tones = volume([1, 2, 1], |_, y, _| if y == 0 { red } else { blue });
+            let volume_handle = add_image(world, tones);
+            let mut material = XToonMaterial::out_focusing(
+                volume_handle,
+                DepthRange {
+                    near: 1.0,
+                    far: 10.0,
+                },
+            );
+            material.blend_depth_write = depth_write;
+            let camera_z = 12.0;
+            spawn_toon(
+                world,
+                stacked_cards(camera_z, [3.0, 8.0], [0.5, 0.9]),
+                material,
+                Transform::IDENTITY,
+            );
+            spawn_directional(world, KEY_LIGHT, false);
+            let view = View {
+                position: Vec3::new(0.0, 0.0, camera_z),
+                target: Vec3::ZERO,
+                lens: Lens::Orthographic { height: 2.0 },
+                width: SIZE,
+                height: SIZE,
+            };
+            let target = renderer.add_render_target(view.width, view.height);
+            view.spawn(renderer.world_mut(), &target);
+            let frame = renderer.capture(&target).expect("render");
+            maybe_save(&frame, &name);
+            let pixel = |x: u32, y: u32| frame.pixels[(y * frame.width + x) as usize];
+            // The centre (both cards) and a point on the far card's rim only.
+            (pixel(SIZE / 2, SIZE / 2), pixel(SIZE / 2, SIZE / 2 + SIZE * 7 / 20))
+        });
+        let Some((centre, rim)) = centre else {
+            return;
+        };
+        // Hue alone: lighting scales both colours.
+        let reddish = |p: [u8; 4]| p[0] > 2 * p[2].max(1);
+        let bluish = |p: [u8; 4]| p[2] > 2 * p[0].max(1);
+        assert!(bluish(rim), "the far card's rim should show: {rim:?}");
+        if depth_write {
+            assert!(reddish(centre), "the near card should hide the far one: {centre:?}");
+        } else {
+            assert!(bluish(centre), "without depth writes the later far card wins: {centre:?}");
+        }
+    }
+}

@@ -22,7 +22,7 @@ use bevy::{
     asset::{embedded_asset, io::embedded::EmbeddedAssetRegistry},
     math::{Vec2, Vec3, Vec4},
     mesh::{MeshVertexAttribute, MeshVertexBufferLayoutRef},
-    pbr::{MaterialPipeline, MaterialPipelineKey, MaterialPlugin},
+    pbr::{MaterialPipeline, MaterialPipelineKey, MaterialPlugin, MeshPipelineKey},
     prelude::*,
     render::render_resource::{
         AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
@@ -223,6 +223,7 @@ impl Default for DepthRange {
 /// [`AlphaMode`].
 #[derive(Asset, TypePath, AsBindGroup, Debug, Clone)]
 #[uniform(0, XToonMaterialUniform)]
+#[bind_group_data(XToonMaterialKey)]
 pub struct XToonMaterial {
     /// The tone volume, indexed by (x, y, z) in `[0, 1]^3`.
     #[texture(1, dimension = "3d")]
@@ -237,6 +238,13 @@ pub struct XToonMaterial {
     pub base_color_texture: Option<Handle<Image>>,
     /// How alpha is used; out-focusing needs [`AlphaMode::Blend`].
     pub alpha_mode: AlphaMode,
+    /// With [`AlphaMode::Blend`], still write depth (on by default). Out-focusing fades
+    /// only silhouettes, so the mesh must hide its own far parts: without depth writes
+    /// (Bevy's usual transparent pass) triangles are drawn in index order and a far part
+    /// listed later is painted over a near one. The cost: where the mesh is see-through,
+    /// parts of it drawn later behind that spot are not seen through it. Turn it off for
+    /// glass-like materials whose whole surface is translucent. Other alpha modes ignore it.
+    pub blend_depth_write: bool,
     /// Source of the x coordinate.
     pub x_axis: XAxis,
     /// Source of the y coordinate.
@@ -273,6 +281,7 @@ impl XToonMaterial {
             base_color: Color::WHITE,
             base_color_texture: None,
             alpha_mode: AlphaMode::Opaque,
+            blend_depth_write: true,
             x_axis: XAxis::NDotL,
             y_axis: YAxis::NDotV,
             z_axis: ZAxis::CurvatureNDotV,
@@ -332,6 +341,22 @@ impl XToonMaterial {
     /// The uniform this material uploads; also what [`cpu_mirror`] reads.
     pub fn uniform(&self) -> XToonMaterialUniform {
         XToonMaterialUniform::from(self)
+    }
+}
+
+/// The part of an [`XToonMaterial`] that selects a pipeline variant.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct XToonMaterialKey {
+    /// [`XToonMaterial::blend_depth_write`].
+    pub blend_depth_write: bool,
+}
+
+impl From<&XToonMaterial> for XToonMaterialKey {
+    fn from(material: &XToonMaterial) -> Self {
+        XToonMaterialKey {
+            blend_depth_write: material.blend_depth_write,
+        }
     }
 }
 
@@ -537,10 +562,21 @@ impl Material for XToonMaterial {
         _pipeline: &MaterialPipeline,
         descriptor: &mut RenderPipelineDescriptor,
         layout: &MeshVertexBufferLayoutRef,
-        _key: MaterialPipelineKey<Self>,
+        key: MaterialPipelineKey<Self>,
     ) -> Result<(), SpecializedMeshPipelineError> {
         if is_prepass(descriptor) {
             return Ok(());
+        }
+        let blending = key
+            .mesh_key
+            .intersection(MeshPipelineKey::BLEND_RESERVED_BITS)
+            == MeshPipelineKey::BLEND_ALPHA
+            && !key.mesh_key.contains(MeshPipelineKey::OIT_ENABLED);
+        if blending
+            && key.bind_group_data.blend_depth_write
+            && let Some(depth) = descriptor.depth_stencil.as_mut()
+        {
+            depth.depth_write_enabled = Some(true);
         }
         let mut attributes = Vec::new();
         let mut defs: Vec<ShaderDefVal> = Vec::new();
