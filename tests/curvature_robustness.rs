@@ -1,5 +1,8 @@
 //! Invariances, hostile input and real meshes for the curvature estimators.
 
+mod shared_meshes;
+
+use shared_meshes::shared_meshes_dir;
 use std::path::PathBuf;
 
 use bevy_xtoon::geometry::shapes::{Surface, Tessellation, tessellate};
@@ -254,13 +257,7 @@ fn single_triangle_and_flat_patch() {
 }
 
 fn shared_meshes() -> Option<PathBuf> {
-    match std::env::var_os("XTOON_MESHES") {
-        Some(dir) => Some(PathBuf::from(dir)),
-        None => {
-            println!("XTOON_MESHES is not set: skipping the shared-mesh checks");
-            None
-        }
-    }
+    shared_meshes_dir("the shared-mesh checks")
 }
 
 #[test]

@@ -4,6 +4,9 @@
 //!
 //! Files are written at test time into a per-process temporary directory.
 
+mod shared_meshes;
+
+use shared_meshes::{SHARED_MESHES, shared_meshes_dir};
 use std::path::{Path, PathBuf};
 
 use bevy_xtoon::io::{LoadedMesh, MeshLoadError, load_mesh};
@@ -794,29 +797,11 @@ fn corrupted_and_garbage_files_never_panic() {
 
 // ---------------------------------------------------------------- shared meshes
 
-/// Vertex and face records of the shared test meshes, from `shared/meshes/README.md`.
-const SHARED_MESHES: [(&str, usize, usize); 12] = [
-    ("spot_triangulated.obj", 2_930, 5_856),
-    ("wingnut.obj", 3_047, 6_090),
-    ("fox.obj", 1_728, 576),
-    ("utah_teapot_solid.stl", 28_314, 9_438),
-    ("demosthenes_lowres.obj", 8_394, 16_719),
-    ("dancing_girl.obj", 9_641, 19_294),
-    ("bust_man_wreath.obj", 15_757, 31_514),
-    ("nefertiti_lowres.obj", 35_002, 70_000),
-    ("koala.obj", 49_999, 99_994),
-    ("sheen_cloth.obj", 58_081, 115_200),
-    ("3dbenchy.obj", 112_569, 225_154),
-    ("lamborghini_huracan_gt3.obj", 115_576, 145_917),
-];
-
 #[test]
 fn shared_meshes_load_with_the_documented_counts() {
-    let Some(root) = std::env::var_os("XTOON_MESHES") else {
-        eprintln!("note: XTOON_MESHES is not set; skipping the shared-mesh loading test");
+    let Some(root) = shared_meshes_dir("the shared-mesh loading test") else {
         return;
     };
-    let root = PathBuf::from(root);
     for (name, vertices, faces) in SHARED_MESHES {
         let mesh = load_ok(&root.join(name));
         assert_eq!(

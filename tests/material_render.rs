@@ -730,7 +730,10 @@ fn out_focus_mesh_hides_its_own_far_parts() {
             maybe_save(&frame, &name);
             let pixel = |x: u32, y: u32| frame.pixels[(y * frame.width + x) as usize];
             // The centre (both cards) and a point on the far card's rim only.
-            (pixel(SIZE / 2, SIZE / 2), pixel(SIZE / 2, SIZE / 2 + SIZE * 7 / 20))
+            (
+                pixel(SIZE / 2, SIZE / 2),
+                pixel(SIZE / 2, SIZE / 2 + SIZE * 7 / 20),
+            )
         });
         let Some((centre, rim)) = centre else {
             return;
@@ -740,9 +743,15 @@ fn out_focus_mesh_hides_its_own_far_parts() {
         let bluish = |p: [u8; 4]| p[2] > 2 * p[0].max(1);
         assert!(bluish(rim), "the far card's rim should show: {rim:?}");
         if depth_write {
-            assert!(reddish(centre), "the near card should hide the far one: {centre:?}");
+            assert!(
+                reddish(centre),
+                "the near card should hide the far one: {centre:?}"
+            );
         } else {
-            assert!(bluish(centre), "without depth writes the later far card wins: {centre:?}");
+            assert!(
+                bluish(centre),
+                "without depth writes the later far card wins: {centre:?}"
+            );
         }
     }
 }

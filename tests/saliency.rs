@@ -1,6 +1,9 @@
 //! Mesh saliency: exact mode against a brute-force O(n²) reference of the definition, fast
 //! mode against exact, invariances, hostile input and every shared mesh.
 
+mod shared_meshes;
+
+use shared_meshes::shared_meshes_dir;
 use std::path::{Path, PathBuf};
 
 use bevy_xtoon::geometry::shapes::{Surface, Tessellation, TestSurface, tessellate};
@@ -224,13 +227,7 @@ fn exact() -> SaliencyOptions {
 }
 
 fn shared_meshes() -> Option<PathBuf> {
-    match std::env::var_os("XTOON_MESHES") {
-        Some(dir) => Some(PathBuf::from(dir)),
-        None => {
-            println!("XTOON_MESHES is not set: skipping the shared-mesh checks");
-            None
-        }
-    }
+    shared_meshes_dir("the shared-mesh checks")
 }
 
 fn load(path: &Path) -> (Vec<Vec3>, Vec<u32>) {
