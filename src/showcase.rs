@@ -87,51 +87,36 @@ impl StyleName {
 
     /// Inserts this style's component (with `volume` as its tone volume, if given).
     pub fn insert(self, entity: &mut EntityCommands, volume: Option<Handle<Image>>) {
+        // `Style { tone_volume: volume, ..base }` for a style type and its base value.
+        macro_rules! with_volume {
+            ($style:ident) => {
+                with_volume!($style, default())
+            };
+            ($style:ident, $base:expr) => {
+                entity.insert($style {
+                    tone_volume: volume,
+                    ..$base
+                })
+            };
+        }
         match self {
-            StyleName::Toon => entity.insert(PlainToon {
-                tone_volume: volume,
-                ..default()
-            }),
-            StyleName::XToonDepth => entity.insert(XToonDepth {
-                tone_volume: volume,
-                ..default()
-            }),
-            StyleName::XToonBacklight => entity.insert(XToonBacklight {
-                tone_volume: volume,
-                ..default()
-            }),
-            StyleName::XToonHighlight => entity.insert(XToonHighlight {
-                tone_volume: volume,
-                ..default()
-            }),
-            StyleName::SaliencyHighlight => entity.insert(SaliencyHighlight {
-                tone_volume: volume,
-                ..default()
-            }),
-            StyleName::CurvatureSilhouette => entity.insert(CurvatureSilhouette {
-                tone_volume: volume,
-                ..default()
-            }),
-            StyleName::ScreenTone => entity.insert(ScreenTone {
-                tone_volume: volume,
-                ..default()
-            }),
-            StyleName::Gradation => entity.insert(GradationTone {
-                tone_volume: volume,
-                ..default()
-            }),
-            StyleName::OutFocus => entity.insert(OutFocusing {
-                tone_volume: volume,
-                ..default()
-            }),
-            StyleName::DebugCurvature => entity.insert(GeometryDebugView {
-                tone_volume: volume,
-                ..GeometryDebugView::new(DebugQuantity::Curvature)
-            }),
-            StyleName::DebugSaliency => entity.insert(GeometryDebugView {
-                tone_volume: volume,
-                ..GeometryDebugView::new(DebugQuantity::Saliency)
-            }),
+            StyleName::Toon => with_volume!(PlainToon),
+            StyleName::XToonDepth => with_volume!(XToonDepth),
+            StyleName::XToonBacklight => with_volume!(XToonBacklight),
+            StyleName::XToonHighlight => with_volume!(XToonHighlight),
+            StyleName::SaliencyHighlight => with_volume!(SaliencyHighlight),
+            StyleName::CurvatureSilhouette => with_volume!(CurvatureSilhouette),
+            StyleName::ScreenTone => with_volume!(ScreenTone),
+            StyleName::Gradation => with_volume!(GradationTone),
+            StyleName::OutFocus => with_volume!(OutFocusing),
+            StyleName::DebugCurvature => with_volume!(
+                GeometryDebugView,
+                GeometryDebugView::new(DebugQuantity::Curvature)
+            ),
+            StyleName::DebugSaliency => with_volume!(
+                GeometryDebugView,
+                GeometryDebugView::new(DebugQuantity::Saliency)
+            ),
         };
     }
 
