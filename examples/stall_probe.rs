@@ -6,9 +6,16 @@
 //!
 //! A torus of 524 288 vertices (1 048 576 triangles), built in code, is drawn with
 //! [`SaliencyHighlight`], so the plugin snapshots it, computes curvature and saliency on
-//! the async compute pool and inserts the attributes. Frames are paced at 60 Hz, as a
+//! its background pool and inserts the attributes. Frames are paced at 60 Hz, as a
 //! vsynced game would be; a frame's time is the time spent in `App::update` (the main
 //! schedule: this app has no render sub-app).
+//!
+//! The schedules run on Bevy's single-threaded executor, so a frame's time is the main
+//! thread's own work plus whatever takes its core from it, which is what the analysis
+//! could do. With the multi-threaded executor (`--multi-threaded`), frames also wait for
+//! Bevy's compute-pool thread to be woken; on a 2-vCPU virtual machine that adds 1–6 ms to
+//! random frames, idle ones included, and the worst frame then measures the machine
+//! rather than the plugin (see `docs/plugin.md`).
 //!
 //! The last line reads
 //! `stall: idle_max_ms=<A> analysing_max_ms=<B> analysis_ms=<C> frames=<N>`:
@@ -23,6 +30,7 @@
 use std::time::{Duration, Instant};
 
 use bevy::asset::RenderAssetUsages;
+use bevy::ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use bevy::mesh::{Indices, MeshPlugin, PrimitiveTopology};
 use bevy::prelude::*;
 use bevy_xtoon::XToonPlugin;
@@ -72,8 +80,10 @@ fn percentiles(sorted: &[Duration]) -> String {
 
 fn main() {
     let mut args = std::env::args().skip(1);
+    let mut multi_threaded = false;
     while let Some(arg) = args.next() {
         match arg.as_str() {
+            "--multi-threaded" => multi_threaded = true,
             "--screenshot" => match args.next() {
                 Some(path) => println!(
                     "note: stall_probe is headless and renders nothing; --screenshot {path} ignored"
@@ -84,7 +94,9 @@ fn main() {
                 }
             },
             other => {
-                eprintln!("unknown argument `{other}`; usage: stall_probe [--screenshot <PNG>]");
+                eprintln!(
+                    "unknown argument `{other}`; usage: stall_probe [--multi-threaded] [--screenshot <PNG>]"
+                );
                 std::process::exit(2);
             }
         }
@@ -117,6 +129,33 @@ fn main() {
         .add_plugins(XToonPlugin::default())
         .init_resource::<Outcome>()
         .add_systems(Last, watch);
+    if !multi_threaded {
+        for schedule in [
+            First.intern(),
+            PreUpdate.intern(),
+            RunFixedMainLoop.intern(),
+            FixedFirst.intern(),
+            FixedPreUpdate.intern(),
+            FixedUpdate.intern(),
+            FixedPostUpdate.intern(),
+            FixedLast.intern(),
+            Update.intern(),
+            PostUpdate.intern(),
+            Last.intern(),
+        ] {
+            app.edit_schedule(schedule, |schedule| {
+                schedule.set_executor(SingleThreadedExecutor::new());
+            });
+        }
+    }
+    println!(
+        "executor: {}",
+        if multi_threaded {
+            "multi-threaded"
+        } else {
+            "single-threaded"
+        }
+    );
     let handle = app.world_mut().resource_mut::<Assets<Mesh>>().add(mesh);
     let entity = app.world_mut().spawn(Mesh3d(handle.clone())).id();
 

@@ -5,13 +5,17 @@
 //! assets their entities draw and what each style needs ([`GeometryNeeds`]). Per mesh
 //! asset, one piece of work computes the union of those needs:
 //!
-//! 1. **Snapshot**: destination buffers are allocated and touched on the async compute
-//!    pool, then positions and indices are copied into them on the main thread within
+//! 1. **Snapshot**: destination buffers are allocated and touched on the analysis pool,
+//!    then positions and indices are copied into them on the main thread within
 //!    [`AnalysisSettings::snapshot_budget`] per frame, so even a mesh of millions of
 //!    vertices never stalls a frame on the copy.
-//! 2. **Task** on [`AsyncComputeTaskPool`]: [`analyze_geometry`] welds the surface,
-//!    estimates curvature and, only if a style needs it, saliency (on its own rayon pool,
-//!    at a lower priority by default: [`AnalysisSettings::background_priority`]).
+//! 2. **Task** on the analysis pool (its own rayon pool, created with the plugin, one thread
+//!    fewer than the cores, in Linux's `SCHED_IDLE` class by default:
+//!    [`AnalysisSettings::threads`], [`AnalysisSettings::background_priority`]):
+//!    [`analyze_geometry`] welds the surface, estimates curvature and, only if a style
+//!    needs it, saliency. Jobs are queued on the pool directly rather than through Bevy's
+//!    async compute pool, whose normal-priority thread, once woken, held the main thread's
+//!    core for milliseconds on a 2-core machine.
 //! 3. **Insert** (main thread, O(1)): the result vectors are moved into the mesh, and a
 //!    [`MeshAnalysisMessage`] goes out.
 //!
@@ -42,7 +46,8 @@ use bevy::mesh::{Indices, PrimitiveTopology, VertexAttributeValues};
 use bevy::platform::collections::{HashMap, HashSet};
 use bevy::platform::time::Instant;
 use bevy::prelude::*;
-use bevy::tasks::{AsyncComputeTaskPool, Task, TaskPool, futures::check_ready};
+
+use crate::background::{BackgroundJob, JobPoll};
 
 use crate::geometry::{
     CurvatureMethod, CurvatureNormalization, GeometryError, SaliencyError, SaliencyOptions,
@@ -219,6 +224,9 @@ pub enum AnalysisError {
     /// The worker thread pool could not be created.
     #[error("could not start the analysis thread pool: {0}")]
     ThreadPool(String),
+    /// The analysis panicked (a bug in bevy_xtoon: please report it with the mesh).
+    #[error("the analysis panicked")]
+    Panicked,
 }
 
 /// Curvature and/or saliency per original vertex, in `[0, 1]`.
@@ -400,7 +408,7 @@ type Buffers = (Vec<[f32; 3]>, Option<Vec<u32>>);
 
 struct Preparing {
     needs: GeometryNeeds,
-    task: Task<Buffers>,
+    task: BackgroundJob<Buffers>,
 }
 
 type TaskResult = (Result<GeometryAttributes, AnalysisError>, Duration);
@@ -410,13 +418,12 @@ struct RunningTask {
     generation: u64,
     vertex_count: usize,
     cancel: Arc<AtomicBool>,
-    task: Task<TaskResult>,
+    task: BackgroundJob<TaskResult>,
 }
 
 impl Drop for RunningTask {
     fn drop(&mut self) {
-        // Dropping the task stops it at its next await point; the flag also stops the
-        // computation itself between phases.
+        // The flag stops the computation between phases; its result is then dropped.
         self.cancel.store(true, Ordering::Relaxed);
     }
 }
@@ -554,8 +561,10 @@ impl MeshAnalysisRegistry {
         self.busy.len()
     }
 
-    /// The pool `settings` ask for; `None` for rayon's global pool.
-    fn thread_pool(
+    /// The pool `settings` ask for; `None` for rayon's global pool. Created on first use
+    /// (the plugin does that while building the app, so no frame pays for starting
+    /// threads) and again when the settings change.
+    pub(crate) fn thread_pool(
         &mut self,
         settings: &AnalysisSettings,
     ) -> Result<Option<Arc<rayon::ThreadPool>>, AnalysisError> {
@@ -829,12 +838,7 @@ fn evaluate(
     };
     // Touching the pages is the slow part; it runs on the analysis pool (at background
     // priority) so that it never competes with the app's threads for a core.
-    let task = AsyncComputeTaskPool::get_or_init(TaskPool::new).spawn(async move {
-        match &pool {
-            Some(pool) => pool.install(allocate),
-            None => allocate(),
-        }
-    });
+    let task = BackgroundJob::spawn_on(pool.as_deref(), allocate);
     entry.phase = Phase::Preparing(Preparing {
         needs: missing,
         task,
@@ -878,8 +882,14 @@ fn advance(
                 registry.busy.remove(&id);
             }
             Phase::Preparing(preparing) => {
-                let Some((positions, indices)) = check_ready(&mut preparing.task) else {
-                    continue;
+                let (positions, indices) = match preparing.task.poll() {
+                    JobPoll::Pending => continue,
+                    JobPoll::Done(buffers) => buffers,
+                    JobPoll::Failed => {
+                        registry.busy.remove(&id);
+                        fail(id, entry, AnalysisError::Panicked, messages, stats);
+                        continue;
+                    }
                 };
                 entry.phase = Phase::Snapshot(Box::new(Snapshot {
                     needs: preparing.needs,
@@ -927,8 +937,10 @@ fn advance(
                 }
             }
             Phase::Running(running) => {
-                let Some((result, elapsed)) = check_ready(&mut running.task) else {
-                    continue;
+                let (result, elapsed) = match running.task.poll() {
+                    JobPoll::Pending => continue,
+                    JobPoll::Done(outcome) => outcome,
+                    JobPoll::Failed => (Err(AnalysisError::Panicked), Duration::ZERO),
                 };
                 let (needs, generation, vertex_count) =
                     (running.needs, running.generation, running.vertex_count);
@@ -1098,30 +1110,23 @@ fn spawn_task(
     let vertex_count = snapshot.positions.len();
     let work = move || {
         let start = Instant::now();
-        let run = move || {
-            let positions: Vec<Vec3> = snapshot
-                .positions
-                .iter()
-                .copied()
-                .map(Vec3::from_array)
-                .collect();
-            drop(snapshot.positions);
-            analyze_cancellable(
-                &positions,
-                snapshot.indices.as_deref(),
-                needs,
-                &options,
-                &flag,
-            )
-        };
-        let result = match &pool {
-            Some(pool) => pool.install(run),
-            None => run(),
-        };
+        let positions: Vec<Vec3> = snapshot
+            .positions
+            .iter()
+            .copied()
+            .map(Vec3::from_array)
+            .collect();
+        drop(snapshot.positions);
+        let result = analyze_cancellable(
+            &positions,
+            snapshot.indices.as_deref(),
+            needs,
+            &options,
+            &flag,
+        );
         (result, start.elapsed())
     };
-    // Apps without TaskPoolPlugin get the pool created on first use rather than a panic.
-    let task = AsyncComputeTaskPool::get_or_init(TaskPool::new).spawn(async move { work() });
+    let task = BackgroundJob::spawn_on(pool.as_deref(), work);
     RunningTask {
         needs,
         generation,

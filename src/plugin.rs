@@ -124,6 +124,8 @@ impl Plugin for XToonPlugin {
             error!("XToonPlugin needs MeshPlugin (part of DefaultPlugins); it is not added");
             return;
         }
+        // The thread that builds default tone volumes, started before the first frame.
+        crate::background::start_worker();
         if !app.world().contains_resource::<Assets<Image>>() {
             // Headless apps without ImagePlugin still need somewhere to keep tone volumes.
             app.init_asset::<Image>();
@@ -185,5 +187,14 @@ impl Plugin for XToonPlugin {
                     run_analysis.in_set(XToonSystems::Analysis),
                 ),
             );
+        let world = app.world_mut();
+        let settings = world.resource::<AnalysisSettings>().clone();
+        if let Err(error) = world
+            .resource_mut::<MeshAnalysisRegistry>()
+            .thread_pool(&settings)
+        {
+            // Reported again, per mesh, when an analysis needs the pool.
+            warn!("bevy_xtoon: {error}");
+        }
     }
 }

@@ -31,11 +31,11 @@
 //! - Only change detection and messages drive the systems: with nothing changed, a frame
 //!   costs a change-tick check per styled entity (see `docs/plugin.md`).
 
+use crate::background::{BackgroundJob, JobPoll};
 use bevy::ecs::entity::{EntityHashMap, EntityHashSet};
 use bevy::ecs::system::SystemParam;
 use bevy::platform::collections::HashMap;
 use bevy::prelude::*;
-use bevy::tasks::{AsyncComputeTaskPool, Task, TaskPool, futures::check_ready};
 
 use crate::analysis::{GeometryNeeds, MeshAnalysisRegistry};
 use crate::material::{AxisRemap, DepthMapping, DepthRange, XToonMaterial, YAxis, ZAxis};
@@ -891,11 +891,11 @@ impl StyleMaterials {
     }
 }
 
-/// Default tone volumes, built once each on the async compute pool and shared.
+/// Default tone volumes, built once each on the background worker thread and shared.
 #[derive(Resource, Default)]
 pub struct ToneVolumeLibrary {
     handles: HashMap<VolumeSource, Handle<Image>>,
-    pending: Vec<(AssetId<Image>, Task<Image>)>,
+    pending: Vec<(AssetId<Image>, BackgroundJob<Image>)>,
 }
 
 impl ToneVolumeLibrary {
@@ -906,12 +906,10 @@ impl ToneVolumeLibrary {
             return handle.clone();
         }
         let handle = images.reserve_handle();
-        let task = AsyncComputeTaskPool::get_or_init(TaskPool::new).spawn(async move {
-            // A few milliseconds of work: at background priority it never holds up
-            // the frame in which the first style using it is attached.
-            crate::background::at_background_priority(|| source.volume().to_image())
-        });
-        self.pending.push((handle.id(), task));
+        // A few milliseconds of work, on the background worker so that it never holds up
+        // the frame in which the first style using it is attached.
+        let job = BackgroundJob::spawn(move || source.volume().to_image());
+        self.pending.push((handle.id(), job));
         self.handles.insert(source, handle.clone());
         handle
     }
@@ -928,12 +926,17 @@ pub(crate) fn finish_tone_volumes(
     mut materials: ResMut<Assets<XToonMaterial>>,
 ) {
     let mut finished = Vec::new();
-    library.pending.retain_mut(|(id, task)| {
-        let Some(image) = check_ready(task) else {
-            return true;
-        };
-        if let Err(error) = images.insert(*id, image) {
-            warn!("bevy_xtoon: could not store a tone volume: {error}");
+    library.pending.retain(|(id, job)| {
+        match job.poll() {
+            JobPoll::Pending => return true,
+            JobPoll::Done(image) => {
+                if let Err(error) = images.insert(*id, image) {
+                    warn!("bevy_xtoon: could not store a tone volume: {error}");
+                }
+            }
+            JobPoll::Failed => {
+                error!("bevy_xtoon: building a default tone volume failed; it stays empty");
+            }
         }
         finished.push(*id);
         false
