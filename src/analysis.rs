@@ -169,7 +169,7 @@ pub struct AnalysisSettings {
     /// meshes named in a [`RequestMeshAnalysis`] message are analysed.
     pub automatic: bool,
     /// Main-thread time per frame spent copying mesh data for analysis tasks (all meshes
-    /// together; at least one chunk of 16 384 elements per frame is always copied).
+    /// together; at least one chunk of 4 096 elements per frame is always copied).
     pub snapshot_budget: Duration,
     /// Threads of the analysis's own pool; `None`: [`default_analysis_threads`], one
     /// fewer than the cores.
@@ -390,7 +390,7 @@ pub enum AnalysisStatus {
 }
 
 /// Elements copied per step of a snapshot, between two checks of the time budget.
-const SNAPSHOT_CHUNK: usize = 16 * 1024;
+const SNAPSHOT_CHUNK: usize = 4 * 1024;
 
 struct Snapshot {
     needs: GeometryNeeds,
