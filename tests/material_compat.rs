@@ -93,24 +93,7 @@ fn sun_at(hit: &Hit) -> Vec<bevy_xtoon::material::cpu_mirror::LightSample> {
 #[test]
 fn toon_floor_receives_the_toon_ball_shadow() {
     with_renderer("toon_floor_receives_the_toon_ball_shadow", |renderer| {
-        let world = renderer.world_mut();
-        let tones = four_bands();
-        let ball_material = toon(world, &tones);
-        let floor_material = toon(world, &tones);
-        let objects = [
-            Object::new(Shape::Sphere(ball()), &ball_material, &tones),
-            Object::new(Shape::Plane(floor()), &floor_material, &tones),
-        ];
-        spawn_toon(world, ball().mesh(), ball_material, ball().transform());
-        spawn_toon(world, floor().mesh(), floor_material, floor().transform());
-        spawn_directional(world, SUN, true);
-        let view = high_view();
-        let target = renderer.add_render_target(SIZE, SIZE);
-        view.spawn(renderer.world_mut(), &target);
-        let frame = renderer.capture(&target).expect("render");
-        maybe_save(&frame, "toon_shadow");
-
-        let predictions = predict(&view, &objects, &sun_at, 0.02);
+        let (frame, predictions) = render_with(renderer, "toon_shadow", |_| {});
         let (shadowed, lit) = floor_regions(&predictions, 1);
         assert!(
             shadowed.len() > 40 && lit.len() > 200,

@@ -8,6 +8,7 @@ use bevy_xtoon::material::{
     AxisRemap, DepthRange, LightCombine, XToonMaterial, YAxis, ZAxis,
     cpu_mirror::{LightSample, point_attenuation},
 };
+use bevy_xtoon::render_capture::{CapturedFrame, HeadlessRenderer};
 use render::*;
 
 const SIZE: u32 = 96;
@@ -522,15 +523,51 @@ fn alpha_ramp_volume() -> Image {
     volume([1, 1, 32], |_, _, z| [255, 255, 255, (z * 255 / 31) as u8])
 }
 
+/// Depth range of the out-focus tests.
+const OUT_FOCUS_DEPTHS: DepthRange = DepthRange {
+    near: 1.0,
+    far: 10.0,
+};
+
+/// Draws each shape with an out-focusing material over [`alpha_ramp_volume`] under the key
+/// light and renders `view`; returns the frame, the mirror's objects and its prediction of
+/// every pixel.
+fn render_out_focus<const N: usize>(
+    renderer: &mut HeadlessRenderer,
+    view: &View,
+    shapes: [Shape; N],
+    name: &str,
+) -> (CapturedFrame, Vec<Object>, Vec<Option<Prediction>>) {
+    let world = renderer.world_mut();
+    let tones = alpha_ramp_volume();
+    let volume_handle = add_image(world, tones.clone());
+    let mut objects = Vec::new();
+    for shape in shapes {
+        let material = XToonMaterial::out_focusing(volume_handle.clone(), OUT_FOCUS_DEPTHS);
+        objects.push(Object::new(shape, &material, &tones));
+        let (mesh, transform) = match shape {
+            Shape::Sphere(sphere) => (sphere.mesh(), sphere.transform()),
+            Shape::Plane(plane) => (plane.mesh(), plane.transform()),
+        };
+        spawn_toon(world, mesh, material, transform);
+    }
+    spawn_directional(world, KEY_LIGHT, false);
+    let target = renderer.add_render_target(view.width, view.height);
+    view.spawn(renderer.world_mut(), &target);
+    let frame = renderer.capture(&target).expect("render");
+    maybe_save(&frame, name);
+    let predictions = predict(
+        view,
+        &objects,
+        &|_| vec![directional_sample(KEY_LIGHT, 1.0)],
+        0.01,
+    );
+    (frame, objects, predictions)
+}
+
 #[test]
 fn out_focus_alpha_rises_with_distance() {
     with_renderer("out_focus_alpha_rises_with_distance", |renderer| {
-        let world = renderer.world_mut();
-        let depth_range = DepthRange {
-            near: 1.0,
-            far: 10.0,
-        };
-        let tones = alpha_ramp_volume();
         // Cards tilted to n·v = 0.15 under an orthographic camera, so each has
         // one n·v and one depth: D = 0.4, 0.6, 0.85.
         let view = View {
@@ -549,25 +586,8 @@ fn out_focus_alpha_rises_with_distance() {
                 // Long along the tilt, so the foreshortened card is still tall on screen.
                 half_size: Vec2::new(0.6, 2.0),
             });
-        let volume_handle = add_image(world, tones.clone());
-        let mut objects = Vec::new();
-        for card in cards {
-            let material = XToonMaterial::out_focusing(volume_handle.clone(), depth_range);
-            objects.push(Object::new(Shape::Plane(card), &material, &tones));
-            spawn_toon(world, card.mesh(), material, card.transform());
-        }
-        spawn_directional(world, KEY_LIGHT, false);
-        let target = renderer.add_render_target(view.width, view.height);
-        view.spawn(renderer.world_mut(), &target);
-        let frame = renderer.capture(&target).expect("render");
-        maybe_save(&frame, "out_focus_cards");
-
-        let predictions = predict(
-            &view,
-            &objects,
-            &|_| vec![directional_sample(KEY_LIGHT, 1.0)],
-            0.01,
-        );
+        let (frame, objects, predictions) =
+            render_out_focus(renderer, &view, cards.map(Shape::Plane), "out_focus_cards");
         assert_matches(
             "out-focus card alpha",
             compare(&frame, &predictions, None, 0.0, 3, true),
@@ -599,12 +619,6 @@ fn out_focus_alpha_rises_with_distance() {
 #[test]
 fn out_focus_spheres_blend_like_the_mirror() {
     with_renderer("out_focus_spheres_blend_like_the_mirror", |renderer| {
-        let world = renderer.world_mut();
-        let depth_range = DepthRange {
-            near: 1.0,
-            far: 10.0,
-        };
-        let tones = alpha_ramp_volume();
         let view = View::perspective(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0), 192);
         let spheres = [(-0.22, 0.2, 3.0), (0.2, 0.2, 5.0), (0.0, -0.22, 8.0)].map(
             |(x, y, depth): (f32, f32, f32)| RaySphere {
@@ -612,24 +626,11 @@ fn out_focus_spheres_blend_like_the_mirror() {
                 radius: 0.17 * depth,
             },
         );
-        let volume_handle = add_image(world, tones.clone());
-        let mut objects = Vec::new();
-        for sphere in spheres {
-            let material = XToonMaterial::out_focusing(volume_handle.clone(), depth_range);
-            objects.push(Object::new(Shape::Sphere(sphere), &material, &tones));
-            spawn_toon(world, sphere.mesh(), material, sphere.transform());
-        }
-        spawn_directional(world, KEY_LIGHT, false);
-        let target = renderer.add_render_target(view.width, view.height);
-        view.spawn(renderer.world_mut(), &target);
-        let frame = renderer.capture(&target).expect("render");
-        maybe_save(&frame, "out_focus_spheres");
-
-        let predictions = predict(
+        let (frame, objects, predictions) = render_out_focus(
+            renderer,
             &view,
-            &objects,
-            &|_| vec![directional_sample(KEY_LIGHT, 1.0)],
-            0.01,
+            spheres.map(Shape::Sphere),
+            "out_focus_spheres",
         );
         assert_matches(
             "out-focus sphere alpha",
@@ -701,13 +702,7 @@ fn out_focus_mesh_hides_its_own_far_parts() {
             let world = renderer.world_mut();
             let tones = volume([1, 2, 1], |_, y, _| if y == 0 { red } else { blue });
             let volume_handle = add_image(world, tones);
-            let mut material = XToonMaterial::out_focusing(
-                volume_handle,
-                DepthRange {
-                    near: 1.0,
-                    far: 10.0,
-                },
-            );
+            let mut material = XToonMaterial::out_focusing(volume_handle, OUT_FOCUS_DEPTHS);
             material.blend_depth_write = depth_write;
             let camera_z = 12.0;
             spawn_toon(

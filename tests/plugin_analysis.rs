@@ -23,6 +23,13 @@ fn torus_mesh() -> (shapes::TestSurface, Mesh) {
     (torus, mesh)
 }
 
+/// A torus mesh asset drawn by one new entity with `style`.
+fn styled_torus(app: &mut App, style: impl Bundle) -> Handle<Mesh> {
+    let handle = add_mesh(app, torus_mesh().1);
+    app.world_mut().spawn((Mesh3d(handle.clone()), style));
+    handle
+}
+
 fn status(app: &App, mesh: AssetId<Mesh>) -> Option<AnalysisStatus> {
     app.world().resource::<MeshAnalysisRegistry>().status(mesh)
 }
@@ -108,10 +115,7 @@ fn hundred_entities_sharing_a_mesh_make_one_task_and_own_writes_do_not_retrigger
 #[test]
 fn curvature_only_style_never_computes_saliency() {
     let mut app = app();
-    let (_, mesh) = torus_mesh();
-    let handle = add_mesh(&mut app, mesh);
-    app.world_mut()
-        .spawn((Mesh3d(handle.clone()), CurvatureSilhouette::default()));
+    let handle = styled_torus(&mut app, CurvatureSilhouette::default());
     assert!(update_until(&mut app, |app| is_ready(app, handle.id())));
     run_frames(&mut app, 10);
     assert!(scalar_attribute(&app, &handle, ATTRIBUTE_CURVATURE).is_some());
@@ -127,10 +131,7 @@ fn curvature_only_style_never_computes_saliency() {
 #[test]
 fn styles_without_geometry_start_no_task() {
     let mut app = app();
-    let (_, mesh) = torus_mesh();
-    let handle = add_mesh(&mut app, mesh);
-    app.world_mut()
-        .spawn((Mesh3d(handle.clone()), PlainToon::default()));
+    let handle = styled_torus(&mut app, PlainToon::default());
     run_frames(&mut app, 20);
     assert_eq!(stats(&app).tasks_started, 0);
     assert!(scalar_attribute(&app, &handle, ATTRIBUTE_CURVATURE).is_none());
@@ -139,10 +140,7 @@ fn styles_without_geometry_start_no_task() {
 #[test]
 fn adding_a_saliency_style_later_analyses_again_for_saliency() {
     let mut app = app();
-    let (_, mesh) = torus_mesh();
-    let handle = add_mesh(&mut app, mesh);
-    app.world_mut()
-        .spawn((Mesh3d(handle.clone()), CurvatureSilhouette::default()));
+    let handle = styled_torus(&mut app, CurvatureSilhouette::default());
     assert!(update_until(&mut app, |app| is_ready(app, handle.id())));
     app.world_mut()
         .spawn((Mesh3d(handle.clone()), SaliencyHighlight::default()));
@@ -161,10 +159,7 @@ fn adding_a_saliency_style_later_analyses_again_for_saliency() {
 #[test]
 fn modified_mesh_is_analysed_again() {
     let mut app = app();
-    let (_, mesh) = torus_mesh();
-    let handle = add_mesh(&mut app, mesh);
-    app.world_mut()
-        .spawn((Mesh3d(handle.clone()), CurvatureSilhouette::default()));
+    let handle = styled_torus(&mut app, CurvatureSilhouette::default());
     assert!(update_until(&mut app, |app| is_ready(app, handle.id())));
     let before = scalar_attribute(&app, &handle, ATTRIBUTE_CURVATURE).expect("analysed");
 
