@@ -29,7 +29,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::mesh::{PARALLEL_MIN, SurfaceMesh, par_map};
+use super::mesh::{PARALLEL_MIN, SurfaceMesh, mixed_corner_areas, par_map};
 
 /// Which curvature estimator to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -105,13 +105,15 @@ pub struct Curvature {
 }
 
 /// Per-face least-squares second fundamental form `[kuu, kuv, kvv]` in the face frame
-/// `(t, b)`, with face normal `t × b`. Stored in f32 (solved in f64): half the memory
+/// `(t, b)`, with face normal `t × b`, and the mixed Voronoi areas of the face's corners
+/// (the fit's weights at each vertex). Stored in f32 (solved in f64): half the memory
 /// traffic, and f32 keeps far more precision than any fit has.
 #[derive(Debug, Clone, Copy)]
 struct FaceFit {
     t: Vec3,
     b: Vec3,
     k: [f32; 3],
+    corner_areas: [f32; 3],
 }
 
 /// Support radius of the smoothing kernel `(1 − d²/R²)²`, in mean 1-ring edge lengths.
@@ -149,14 +151,21 @@ impl SurfaceMesh {
         let nv = f.map(|i| normals[i as usize].as_dvec3());
         // Edge i runs between the two corners other than i.
         let (e0, e1) = (p[2] - p[1], p[0] - p[2]);
-        let len0 = e0.length();
+        let len0_sq = e0.length_squared();
+        let len0 = len0_sq.sqrt();
         let cross = e0.cross(e1);
         let cross_len = cross.length();
+        let corner_areas = mixed_corner_areas(
+            [len0_sq, e1.length_squared(), (e0 + e1).length_squared()],
+            0.5 * cross_len,
+        )
+        .map(|a| a as f32);
         if len0 == 0.0 || cross_len == 0.0 || !(len0 * cross_len).is_finite() {
             return FaceFit {
                 t: Vec3::ZERO,
                 b: Vec3::ZERO,
                 k: [0.0; 3],
+                corner_areas,
             };
         }
         let t = e0 / len0;
@@ -179,6 +188,7 @@ impl SurfaceMesh {
             t: t.as_vec3(),
             b: b.as_vec3(),
             k: solve_fit(uu, uv, vv, rhs).map(|x| x as f32),
+            corner_areas,
         }
     }
 
@@ -203,7 +213,7 @@ impl SurfaceMesh {
             let mut weight = 0.0;
             for (f, c) in self.vertex_face_corners(v) {
                 let fit = &fits[f];
-                let a = f64::from(metric.corner_areas[f][c]);
+                let a = f64::from(fit.corner_areas[c]);
                 let (t, b) = (fit.t.as_dvec3(), fit.b.as_dvec3());
                 let kf = reexpress(u, w, normal, t, b, t.cross(b), fit.k.map(f64::from));
                 k[0] += a * kf[0];
@@ -220,8 +230,8 @@ impl SurfaceMesh {
     }
 
     /// The default estimator. Per face, the fitted tensor becomes a world-space tensor; per
-    /// vertex these are accumulated with corner-area weights ([`Transport`]) and read out in
-    /// the vertex's tangent plane, then averaged [`SMOOTHING_PASSES`] times over the 1-ring
+    /// vertex these are accumulated with corner-area weights and transported into the
+    /// vertex's tangent plane ([`raw_world_tensors`](Self::raw_world_tensors)), then averaged [`SMOOTHING_PASSES`] times over the 1-ring
     /// (the vertex included) with weights `area_j · (1 − d²/R²)²`, R = [`SMOOTHING_RADIUS`] ×
     /// the vertex's mean edge length. A neighbour whose normal turns away by 90° or more lies
     /// across a crease or fold and is left out.
@@ -229,27 +239,7 @@ impl SurfaceMesh {
         let metric = self.metric();
         let n = self.vertex_count();
         let normals = &metric.normals;
-        let faces: Vec<WorldTensor> = self
-            .faces
-            .par_iter()
-            .with_min_len(PARALLEL_MIN)
-            .map(|f| {
-                let fit = self.face_fit(f, normals);
-                WorldTensor {
-                    tensor: embed(fit.t, fit.b, fit.k),
-                    normal: fit.t.cross(fit.b),
-                }
-            })
-            .collect();
-        let raw: Vec<Sym> = par_map(n, |v| {
-            let frame = Frame::new(normals[v]);
-            let mut sum = Transport::default();
-            for (f, c) in self.vertex_face_corners(v) {
-                sum.add(metric.corner_areas[f][c], &faces[f].tensor, faces[f].normal);
-            }
-            frame.embed(sum.read(&frame))
-        });
-        drop(faces);
+        let raw = self.raw_world_tensors();
         let weights = self.smoothing_weights();
         let smooth = |tensors: &[Sym], v: usize, frame: &Frame| {
             let mut sum = Transport::default();
@@ -282,6 +272,70 @@ impl SurfaceMesh {
                 frame.n.as_dvec3(),
             )
         })
+    }
+
+    /// Per-vertex Rusinkiewicz tensors as world tensors tangent to each vertex normal: the
+    /// corner-area-weighted mean of the incident faces' fits, each transported into the
+    /// vertex's plane ([`Transport`]'s correction, applied per corner since the receiving
+    /// normal is known).
+    ///
+    /// Face-major within chunks of vertices, so no per-face array is written: a chunk fits
+    /// every face that touches it (once, from the face's lowest corner in the chunk) and adds
+    /// it to those of its corners the chunk owns. Faces spanning two chunks are fitted by
+    /// both; chunks are large, so on meshes in any locality-preserving order that is a few
+    /// per cent of the faces.
+    fn raw_world_tensors(&self) -> Vec<Sym> {
+        let metric = self.metric();
+        let normals = &metric.normals;
+        let n = self.vertex_count();
+        let mut raw = vec![[0.0f32; 6]; n];
+        if n == 0 {
+            return raw;
+        }
+        // A few chunks per thread for balance, none so small that shared faces add up.
+        let chunk_len = n
+            .div_ceil(4 * rayon::current_num_threads())
+            .max(4 * PARALLEL_MIN);
+        raw.par_chunks_mut(chunk_len)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                let start = chunk * chunk_len;
+                let owned = start as u32..(start + out.len()) as u32;
+                // Touch the fresh pages by writing: the first access below is a read, which
+                // would map the shared zero page and make every first add a copy-on-write
+                // fault with a TLB shoot-down across threads (a third of this stage's time).
+                out.fill([0.0; 6]);
+                for v in owned.clone() {
+                    for (f, _) in self.vertex_face_corners(v as usize) {
+                        let face = &self.faces[f];
+                        if face.iter().any(|&x| x < v && owned.contains(&x)) {
+                            continue;
+                        }
+                        let fit = self.face_fit(face, normals);
+                        let tensor = embed(fit.t, fit.b, fit.k);
+                        let face_normal = fit.t.cross(fit.b);
+                        for (&x, &area) in face.iter().zip(&fit.corner_areas) {
+                            if owned.contains(&x) {
+                                let sum = &mut out[(x - owned.start) as usize];
+                                let transported =
+                                    transport(&tensor, face_normal, normals[x as usize]);
+                                for (s, t) in sum.iter_mut().zip(transported) {
+                                    *s += area * t;
+                                }
+                            }
+                        }
+                    }
+                }
+                for (v, tensor) in (start..).zip(out.iter_mut()) {
+                    let area = metric.point_areas[v] as f32;
+                    if area > 0.0 {
+                        let frame = Frame::new(normals[v]);
+                        let mean = tensor.map(|x| x / area);
+                        *tensor = frame.embed(frame.tangent(&mean));
+                    }
+                }
+            });
+        raw
     }
 
     /// Smoothing weight of every 1-ring neighbour, aligned with the flat neighbour array
@@ -332,10 +386,13 @@ impl SurfaceMesh {
     /// curvatures follow from M's tangent eigenvalues m1, m2 as k1 = 3m1 − m2, k2 = 3m2 − m1.
     fn taubin_tensors(&self) -> Vec<[f64; 3]> {
         let metric = self.metric();
-        let face_areas: Vec<f64> = metric
-            .corner_areas
+        let face_areas: Vec<f64> = self
+            .faces
             .iter()
-            .map(|c| f64::from(c[0] + c[1] + c[2]))
+            .map(|f| {
+                let p = f.map(|i| self.positions[i as usize]);
+                0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
+            })
             .collect();
         par_map(self.vertex_count(), |v| {
             let normal = metric.normals[v].as_dvec3();
@@ -582,13 +639,6 @@ fn solve_fit(uu: f64, uv: f64, vv: f64, rhs: [f64; 3]) -> [f64; 3] {
 /// Symmetric 3×3 tensor in world coordinates, components `xx xy xz yy yz zz`.
 type Sym = [f32; 6];
 
-/// A face's fitted tensor in world coordinates, with the face normal.
-#[derive(Clone, Copy)]
-struct WorldTensor {
-    tensor: Sym,
-    normal: Vec3,
-}
-
 /// A vertex's tangent frame in f32.
 struct Frame {
     u: Vec3,
@@ -621,6 +671,17 @@ impl Frame {
     #[inline(always)]
     fn embed(&self, k: [f32; 3]) -> Sym {
         embed(self.u, self.w, k)
+    }
+
+    /// The tangent tensor `[kuu, kuw, kww]` of the world tensor `m` in this frame.
+    #[inline(always)]
+    fn tangent(&self, m: &Sym) -> [f32; 3] {
+        let mu = sym_mul(m, self.u);
+        [
+            mu.dot(self.u),
+            mu.dot(self.w),
+            sym_mul(m, self.w).dot(self.w),
+        ]
     }
 }
 
@@ -708,11 +769,22 @@ impl Transport {
             a[5] - g[2].z,
         ];
         let inverse = 1.0 / self.weight;
-        let mu = sym_mul(&m, frame.u);
-        [
-            mu.dot(frame.u) * inverse,
-            mu.dot(frame.w) * inverse,
-            sym_mul(&m, frame.w).dot(frame.w) * inverse,
-        ]
+        frame.tangent(&m).map(|x| x * inverse)
     }
+}
+
+/// One sender of [`Transport`] taken alone: the world tensor `tensor` (tangent to `from`)
+/// as read in the plane of normal `to`, `S − ½(m gᵀ + g mᵀ)` with `g = S·to`, `m = from`.
+#[inline(always)]
+fn transport(tensor: &Sym, from: Vec3, to: Vec3) -> Sym {
+    let g = sym_mul(tensor, to);
+    let m = from;
+    [
+        tensor[0] - m.x * g.x,
+        tensor[1] - 0.5 * (m.x * g.y + g.x * m.y),
+        tensor[2] - 0.5 * (m.x * g.z + g.x * m.z),
+        tensor[3] - m.y * g.y,
+        tensor[4] - 0.5 * (m.y * g.z + g.y * m.z),
+        tensor[5] - m.z * g.z,
+    ]
 }

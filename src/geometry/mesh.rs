@@ -104,9 +104,9 @@ pub struct SurfaceMesh {
 pub(crate) struct Metric {
     /// Unit vertex normals in f32: ample for every estimator, and half the memory traffic.
     pub(crate) normals: Vec<Vec3>,
-    /// Mixed Voronoi area of each face corner (Meyer et al. 2003); f32 is ample for
-    /// weights and halves the memory of the largest per-face array.
-    pub(crate) corner_areas: Vec<[f32; 3]>,
+    /// Mixed Voronoi area of each vertex (Meyer et al. 2003): the sum of its corners'
+    /// [`mixed_corner_areas`]. Per-corner areas are not stored: estimators that weight by
+    /// them recompute them with their face (cheaper than writing and re-reading 12 B/face).
     pub(crate) point_areas: Vec<f64>,
     /// Mean length of the edges at each vertex (0 for isolated vertices).
     pub(crate) mean_edge: Vec<f64>,
@@ -219,18 +219,15 @@ impl SurfaceMesh {
         copy
     }
 
-    /// Normals, corner and point areas, computed once.
+    /// Normals, point areas and mean edge lengths, computed once.
     pub(crate) fn metric(&self) -> &Metric {
         self.metric.get_or_init(|| {
-            let corner_areas = corner_areas(&self.positions, &self.faces);
             let n = self.vertex_count();
             let mut metric = Metric {
                 normals: vec![Vec3::ZERO; n],
-                corner_areas,
                 point_areas: vec![0.0; n],
                 mean_edge: vec![0.0; n],
             };
-            let corner_areas = &metric.corner_areas;
             (
                 metric.normals.par_iter_mut(),
                 metric.point_areas.par_iter_mut(),
@@ -247,9 +244,13 @@ impl SurfaceMesh {
                         let face = self.faces[f];
                         let e1 = self.positions[face[(c + 1) % 3] as usize] - p;
                         let e2 = self.positions[face[(c + 2) % 3] as usize] - p;
+                        let cross = e1.cross(e2);
+                        let (l1, l2) = (e1.length_squared(), e2.length_squared());
                         // Max (1999) weights, exact for vertices on a sphere.
-                        normal += e1.cross(e2) / (e1.length_squared() * e2.length_squared());
-                        area += f64::from(corner_areas[f][c]);
+                        normal += cross / (l1 * l2);
+                        // Corners relabelled so that v is corner 0.
+                        let opposite = (e2 - e1).length_squared();
+                        area += mixed_corner_areas([opposite, l2, l1], 0.5 * cross.length())[0];
                     }
                     let ring = self.neighbors(v);
                     *edge_out = if ring.is_empty() {
@@ -540,45 +541,26 @@ fn neighbor_csr(
     (offsets, neighbors, boundary)
 }
 
-/// Mixed Voronoi areas of the three corners of each face (Meyer et al. 2003, section 3.3):
-/// the Voronoi region for non-obtuse triangles; half the area at an obtuse corner and a
-/// quarter at the others.
-fn corner_areas(positions: &[DVec3], faces: &[[u32; 3]]) -> Vec<[f32; 3]> {
-    let corner = |f: &[u32; 3]| {
-        let p = [
-            positions[f[0] as usize],
-            positions[f[1] as usize],
-            positions[f[2] as usize],
-        ];
-        // Edge i is opposite corner i.
-        let e = [p[2] - p[1], p[0] - p[2], p[1] - p[0]];
-        let area = 0.5 * e[0].cross(e[1]).length();
-        let l2 = [
-            e[0].length_squared(),
-            e[1].length_squared(),
-            e[2].length_squared(),
-        ];
-        // Barycentric weights of the circumcentre.
-        let w = [
-            l2[0] * (l2[1] + l2[2] - l2[0]),
-            l2[1] * (l2[2] + l2[0] - l2[1]),
-            l2[2] * (l2[0] + l2[1] - l2[2]),
-        ];
-        let areas = if w[0] <= 0.0 {
-            [0.5 * area, 0.25 * area, 0.25 * area]
-        } else if w[1] <= 0.0 {
-            [0.25 * area, 0.5 * area, 0.25 * area]
-        } else if w[2] <= 0.0 {
-            [0.25 * area, 0.25 * area, 0.5 * area]
-        } else {
-            let s = 0.5 * area / (w[0] + w[1] + w[2]);
-            [s * (w[1] + w[2]), s * (w[2] + w[0]), s * (w[0] + w[1])]
-        };
-        areas.map(|a| a as f32)
-    };
-    if faces.len() >= PARALLEL_MIN {
-        faces.par_iter().map(corner).collect()
+/// Mixed Voronoi areas of a triangle's three corners (Meyer et al. 2003, section 3.3), from
+/// its squared edge lengths `l2` (edge i opposite corner i) and its `area`: the Voronoi
+/// region for non-obtuse triangles; half the area at an obtuse corner and a quarter at the
+/// others.
+#[inline(always)]
+pub(crate) fn mixed_corner_areas(l2: [f64; 3], area: f64) -> [f64; 3] {
+    // Barycentric weights of the circumcentre.
+    let w = [
+        l2[0] * (l2[1] + l2[2] - l2[0]),
+        l2[1] * (l2[2] + l2[0] - l2[1]),
+        l2[2] * (l2[0] + l2[1] - l2[2]),
+    ];
+    if w[0] <= 0.0 {
+        [0.5 * area, 0.25 * area, 0.25 * area]
+    } else if w[1] <= 0.0 {
+        [0.25 * area, 0.5 * area, 0.25 * area]
+    } else if w[2] <= 0.0 {
+        [0.25 * area, 0.25 * area, 0.5 * area]
     } else {
-        faces.iter().map(corner).collect()
+        let s = 0.5 * area / (w[0] + w[1] + w[2]);
+        [s * (w[1] + w[2]), s * (w[2] + w[0]), s * (w[0] + w[1])]
     }
 }
