@@ -29,7 +29,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::mesh::{PARALLEL_MIN, SurfaceMesh, mixed_corner_areas, par_map};
+use super::mesh::{PARALLEL_MIN, SurfaceMesh, mixed_corner_areas, par_map, vertex_chunk_len};
 
 /// Which curvature estimator to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -145,7 +145,7 @@ impl SurfaceMesh {
     /// edges, solved exactly in f64. The frame is `t` along edge 0, so that edge has
     /// `(u, v) = (|e0|, 0)`; edges and normal differences each sum to zero around the face,
     /// which gives the third of each for free.
-    #[inline]
+    #[inline(always)]
     fn face_fit(&self, f: &[u32; 3], normals: &[Vec3]) -> FaceFit {
         let p = f.map(|i| self.positions[i as usize]);
         let nv = f.map(|i| normals[i as usize].as_dvec3());
@@ -241,21 +241,11 @@ impl SurfaceMesh {
         let normals = &metric.normals;
         let raw = self.raw_world_tensors();
         let weights = self.smoothing_weights();
-        let smooth = |tensors: &[Sym], v: usize, frame: &Frame| {
-            let mut sum = Transport::default();
-            sum.add(metric.point_areas[v] as f32, &tensors[v], normals[v]);
-            let span = self.neighbor_span(v);
-            for (&j, &w) in self.neighbors[span.clone()].iter().zip(&weights[span]) {
-                let j = j as usize;
-                sum.add(w, &tensors[j], normals[j]);
-            }
-            sum.read(frame)
-        };
         let mut tensors = raw;
         for _ in 1..SMOOTHING_PASSES {
             tensors = par_map(n, |v| {
                 let frame = Frame::new(normals[v]);
-                frame.embed(smooth(&tensors, v, &frame))
+                frame.embed(self.smoothed_tensor(&tensors, &weights, v, &frame))
             });
         }
         // The last pass goes straight to principal curvatures.
@@ -264,7 +254,9 @@ impl SurfaceMesh {
             if frame.n == Vec3::ZERO {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
-            let k = smooth(&tensors, v, &frame).map(f64::from);
+            let k = self
+                .smoothed_tensor(&tensors, &weights, v, &frame)
+                .map(f64::from);
             principal(
                 k,
                 frame.u.as_dvec3(),
@@ -279,49 +271,36 @@ impl SurfaceMesh {
     /// vertex's plane ([`Transport`]'s correction, applied per corner since the receiving
     /// normal is known).
     ///
-    /// Face-major within chunks of vertices, so no per-face array is written: a chunk fits
-    /// every face that touches it (once, from the face's lowest corner in the chunk) and adds
-    /// it to those of its corners the chunk owns. Faces spanning two chunks are fitted by
-    /// both; chunks are large, so on meshes in any locality-preserving order that is a few
-    /// per cent of the faces.
+    /// Face-major within chunks of vertices ([`SurfaceMesh::faces_touching`]), so no
+    /// per-face array is written: a chunk fits every face that touches it and adds it to
+    /// those of its corners the chunk owns. Faces spanning two chunks are fitted by both;
+    /// chunks are large, so on meshes in any locality-preserving order that is a few per cent
+    /// of the faces.
     fn raw_world_tensors(&self) -> Vec<Sym> {
         let metric = self.metric();
         let normals = &metric.normals;
         let n = self.vertex_count();
         let mut raw = vec![[0.0f32; 6]; n];
-        if n == 0 {
-            return raw;
-        }
-        // A few chunks per thread for balance, none so small that shared faces add up.
-        let chunk_len = n
-            .div_ceil(4 * rayon::current_num_threads())
-            .max(4 * PARALLEL_MIN);
+        let chunk_len = vertex_chunk_len(n);
         raw.par_chunks_mut(chunk_len)
             .enumerate()
             .for_each(|(chunk, out)| {
                 let start = chunk * chunk_len;
                 let owned = start as u32..(start + out.len()) as u32;
-                // Touch the fresh pages by writing: the first access below is a read, which
-                // would map the shared zero page and make every first add a copy-on-write
-                // fault with a TLB shoot-down across threads (a third of this stage's time).
+                // Written before the adds read them, so that fresh pages are not first mapped
+                // to the shared zero page and then copied on write (with a TLB shoot-down
+                // across threads: a third of this stage's time when measured).
                 out.fill([0.0; 6]);
-                for v in owned.clone() {
-                    for (f, _) in self.vertex_face_corners(v as usize) {
-                        let face = &self.faces[f];
-                        if face.iter().any(|&x| x < v && owned.contains(&x)) {
-                            continue;
-                        }
-                        let fit = self.face_fit(face, normals);
-                        let tensor = embed(fit.t, fit.b, fit.k);
-                        let face_normal = fit.t.cross(fit.b);
-                        for (&x, &area) in face.iter().zip(&fit.corner_areas) {
-                            if owned.contains(&x) {
-                                let sum = &mut out[(x - owned.start) as usize];
-                                let transported =
-                                    transport(&tensor, face_normal, normals[x as usize]);
-                                for (s, t) in sum.iter_mut().zip(transported) {
-                                    *s += area * t;
-                                }
+                for face in self.faces_touching(owned.clone()) {
+                    let fit = self.face_fit(face, normals);
+                    let tensor = embed(fit.t, fit.b, fit.k);
+                    let face_normal = fit.t.cross(fit.b);
+                    for (&x, &area) in face.iter().zip(&fit.corner_areas) {
+                        if owned.contains(&x) {
+                            let sum = &mut out[(x - owned.start) as usize];
+                            let transported = transport(&tensor, face_normal, normals[x as usize]);
+                            for (s, t) in sum.iter_mut().zip(transported) {
+                                *s += area * t;
                             }
                         }
                     }
@@ -329,13 +308,32 @@ impl SurfaceMesh {
                 for (v, tensor) in (start..).zip(out.iter_mut()) {
                     let area = metric.point_areas[v] as f32;
                     if area > 0.0 {
-                        let frame = Frame::new(normals[v]);
-                        let mean = tensor.map(|x| x / area);
-                        *tensor = frame.embed(frame.tangent(&mean));
+                        *tensor = project(&tensor.map(|x| x * (1.0 / area)), normals[v]);
                     }
                 }
             });
         raw
+    }
+
+    /// One smoothing step at `v`: the weighted mean of its own and its 1-ring's world
+    /// tensors, as a tangent tensor in `frame`.
+    #[inline(always)]
+    fn smoothed_tensor(
+        &self,
+        tensors: &[Sym],
+        weights: &[f32],
+        v: usize,
+        frame: &Frame,
+    ) -> [f32; 3] {
+        let normals = &self.metric().normals;
+        let mut sum = Transport::default();
+        sum.add(self.metric().point_areas[v] as f32, &tensors[v], normals[v]);
+        let span = self.neighbor_span(v);
+        for (&j, &w) in self.neighbors[span.clone()].iter().zip(&weights[span]) {
+            let j = j as usize;
+            sum.add(w, &tensors[j], normals[j]);
+        }
+        sum.read(frame)
     }
 
     /// Smoothing weight of every 1-ring neighbour, aligned with the flat neighbour array
@@ -698,6 +696,23 @@ fn embed(t: Vec3, b: Vec3, [kuu, kuv, kvv]: [f32; 3]) -> Sym {
         t.y * p.y + b.y * q.y,
         t.y * p.z + b.y * q.z,
         t.z * p.z + b.z * q.z,
+    ]
+}
+
+/// `P m P` with `P = I − n nᵀ`: the part of `m` tangent to the plane of unit normal `n`
+/// (the same as embedding its tangent components in any frame of that plane).
+#[inline(always)]
+fn project(m: &Sym, n: Vec3) -> Sym {
+    let g = sym_mul(m, n);
+    let h = g - n * (0.5 * g.dot(n));
+    // m − n hᵀ − h nᵀ = m − n gᵀ − g nᵀ + (nᵀm n) n nᵀ.
+    [
+        m[0] - 2.0 * n.x * h.x,
+        m[1] - (n.x * h.y + h.x * n.y),
+        m[2] - (n.x * h.z + h.x * n.z),
+        m[3] - 2.0 * n.y * h.y,
+        m[4] - (n.y * h.z + h.y * n.z),
+        m[5] - 2.0 * n.z * h.z,
     ]
 }
 

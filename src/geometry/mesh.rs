@@ -220,6 +220,10 @@ impl SurfaceMesh {
     }
 
     /// Normals, point areas and mean edge lengths, computed once.
+    ///
+    /// Face-major within vertex chunks ([`faces_touching`](Self::faces_touching)): each
+    /// face's cross product, edge lengths and corner areas are computed once per chunk
+    /// instead of once per corner.
     pub(crate) fn metric(&self) -> &Metric {
         self.metric.get_or_init(|| {
             let n = self.vertex_count();
@@ -228,43 +232,76 @@ impl SurfaceMesh {
                 point_areas: vec![0.0; n],
                 mean_edge: vec![0.0; n],
             };
-            (
-                metric.normals.par_iter_mut(),
-                metric.point_areas.par_iter_mut(),
-                metric.mean_edge.par_iter_mut(),
-            )
-                .into_par_iter()
-                .with_min_len(PARALLEL_MIN)
+            let chunk_len = vertex_chunk_len(n);
+            metric
+                .normals
+                .par_chunks_mut(chunk_len)
+                .zip(metric.point_areas.par_chunks_mut(chunk_len))
+                .zip(metric.mean_edge.par_chunks_mut(chunk_len))
                 .enumerate()
-                .for_each(|(v, (normal_out, area_out, edge_out))| {
-                    let p = self.positions[v];
-                    let mut normal = DVec3::ZERO;
-                    let mut area = 0.0;
-                    for (f, c) in self.vertex_face_corners(v) {
-                        let face = self.faces[f];
-                        let e1 = self.positions[face[(c + 1) % 3] as usize] - p;
-                        let e2 = self.positions[face[(c + 2) % 3] as usize] - p;
-                        let cross = e1.cross(e2);
-                        let (l1, l2) = (e1.length_squared(), e2.length_squared());
-                        // Max (1999) weights, exact for vertices on a sphere.
-                        normal += cross / (l1 * l2);
-                        // Corners relabelled so that v is corner 0.
-                        let opposite = (e2 - e1).length_squared();
-                        area += mixed_corner_areas([opposite, l2, l1], 0.5 * cross.length())[0];
+                .for_each(|(chunk, ((normals, areas), mean_edges))| {
+                    let start = chunk * chunk_len;
+                    let owned = start as u32..(start + normals.len()) as u32;
+                    // Written before the adds read them, so that fresh pages are not first
+                    // mapped to the shared zero page and then copied on write.
+                    normals.fill(Vec3::ZERO);
+                    areas.fill(0.0);
+                    for face in self.faces_touching(owned.clone()) {
+                        let p = face.map(|i| self.positions[i as usize]);
+                        // Edge i is opposite corner i.
+                        let (e0, e1) = (p[2] - p[1], p[0] - p[2]);
+                        let cross = e0.cross(e1);
+                        let l2 = [
+                            e0.length_squared(),
+                            e1.length_squared(),
+                            (e0 + e1).length_squared(),
+                        ];
+                        let corner_areas = mixed_corner_areas(l2, 0.5 * cross.length());
+                        // Max (1999) weights, exact for vertices on a sphere: the cross
+                        // product over the squared lengths of the corner's two edges, which
+                        // are the edges not opposite it.
+                        let inverse = 1.0 / (l2[0] * l2[1] * l2[2]);
+                        for (c, &v) in face.iter().enumerate() {
+                            if owned.contains(&v) {
+                                let i = (v - owned.start) as usize;
+                                normals[i] += (cross * (l2[c] * inverse)).as_vec3();
+                                areas[i] += corner_areas[c];
+                            }
+                        }
                     }
-                    let ring = self.neighbors(v);
-                    *edge_out = if ring.is_empty() {
-                        0.0
-                    } else {
-                        ring.iter()
-                            .map(|&j| self.positions[j as usize].distance(p))
-                            .sum::<f64>()
-                            / ring.len() as f64
-                    };
-                    *normal_out = normal.try_normalize().unwrap_or(DVec3::ZERO).as_vec3();
-                    *area_out = area;
+                    for ((v, normal), mean_edge) in
+                        (start..).zip(normals.iter_mut()).zip(mean_edges.iter_mut())
+                    {
+                        *normal = normal.try_normalize().unwrap_or(Vec3::ZERO);
+                        let ring = self.neighbors(v);
+                        if !ring.is_empty() {
+                            let p = self.positions[v];
+                            *mean_edge = ring
+                                .iter()
+                                .map(|&j| self.positions[j as usize].distance(p))
+                                .sum::<f64>()
+                                / ring.len() as f64;
+                        }
+                    }
                 });
             metric
+        })
+    }
+
+    /// Every face with a corner in the vertex range `owned`, each once: visited from its
+    /// lowest corner in the range, in vertex order. Per-vertex sums over faces are then
+    /// accumulated face-major within a chunk of vertices, so each face's work is done once
+    /// per chunk it touches rather than once per corner, and chunks own disjoint outputs.
+    pub(crate) fn faces_touching(
+        &self,
+        owned: std::ops::Range<u32>,
+    ) -> impl Iterator<Item = &[u32; 3]> + '_ {
+        owned.clone().flat_map(move |v| {
+            let owned = owned.clone();
+            self.vertex_faces(v as usize)
+                .iter()
+                .map(|&f| &self.faces[f as usize])
+                .filter(move |face| !face.iter().any(|&x| x < v && owned.contains(&x)))
         })
     }
 
@@ -365,6 +402,15 @@ impl SurfaceMesh {
     pub(crate) fn neighbor_span(&self, v: usize) -> std::ops::Range<usize> {
         self.neighbor_offsets[v] as usize..self.neighbor_offsets[v + 1] as usize
     }
+}
+
+/// Vertex chunk length for face-major accumulation ([`SurfaceMesh::faces_touching`]): a
+/// few chunks per thread for balance, none so small that the faces two chunks share (and
+/// both process) add up.
+pub(crate) fn vertex_chunk_len(vertex_count: usize) -> usize {
+    vertex_count
+        .div_ceil(4 * rayon::current_num_threads())
+        .max(4 * PARALLEL_MIN)
 }
 
 /// Maps `0..n` through `f`, in parallel when it pays.
