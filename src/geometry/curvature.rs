@@ -31,6 +31,9 @@ use wide::f32x8;
 
 use super::mesh::{PARALLEL_MIN, SurfaceMesh, mixed_corner_areas, par_map, vertex_chunk_len};
 
+mod batch;
+use batch::BATCH;
+
 /// Which curvature estimator to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum CurvatureMethod {
@@ -244,8 +247,8 @@ impl SurfaceMesh {
         let mut tensors = raw;
         for _ in 1..SMOOTHING_PASSES {
             tensors = par_map(n, |v| {
-                let frame = Frame::new(normals[v]);
-                frame.embed(self.smoothed_tensor(&tensors, &weights, v, &frame))
+                self.smoothing_sum(&tensors, &weights, v)
+                    .mean_in_plane(normals[v])
             });
         }
         // The last pass goes straight to principal curvatures.
@@ -255,7 +258,8 @@ impl SurfaceMesh {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
             let k = self
-                .smoothed_tensor(&tensors, &weights, v, &frame)
+                .smoothing_sum(&tensors, &weights, v)
+                .read(&frame)
                 .map(f64::from);
             principal(
                 k,
@@ -275,7 +279,7 @@ impl SurfaceMesh {
     /// per-face array is written: a chunk fits every face that touches it and adds it to
     /// those of its corners the chunk owns. Faces spanning two chunks are fitted by both;
     /// chunks are large, so on meshes in any locality-preserving order that is a few per cent
-    /// of the faces.
+    /// of the faces. Faces are fitted eight at a time ([`batch`]).
     fn raw_world_tensors(&self) -> Vec<Sym> {
         let metric = self.metric();
         let normals = &metric.normals;
@@ -291,19 +295,18 @@ impl SurfaceMesh {
                 // to the shared zero page and then copied on write (with a TLB shoot-down
                 // across threads: a third of this stage's time when measured).
                 out.fill([0.0; 6]);
+                let mut batch: [&[u32; 3]; BATCH] = [&[0; 3]; BATCH];
+                let mut len = 0;
                 for face in self.faces_touching(owned.clone()) {
-                    let fit = self.face_fit(face, normals);
-                    let tensor = embed(fit.t, fit.b, fit.k);
-                    let face_normal = fit.t.cross(fit.b);
-                    for (&x, &area) in face.iter().zip(&fit.corner_areas) {
-                        if owned.contains(&x) {
-                            let sum = &mut out[(x - owned.start) as usize];
-                            let transported = transport(&tensor, face_normal, normals[x as usize]);
-                            for (s, t) in sum.iter_mut().zip(transported) {
-                                *s += area * t;
-                            }
-                        }
+                    batch[len] = face;
+                    len += 1;
+                    if len == BATCH {
+                        self.accumulate_face_batch(&batch, normals, &owned, out);
+                        len = 0;
                     }
+                }
+                if len > 0 {
+                    self.accumulate_face_batch(&batch[..len], normals, &owned, out);
                 }
                 for (v, tensor) in (start..).zip(out.iter_mut()) {
                     let area = metric.point_areas[v] as f32;
@@ -315,25 +318,19 @@ impl SurfaceMesh {
         raw
     }
 
-    /// One smoothing step at `v`: the weighted mean of its own and its 1-ring's world
-    /// tensors, as a tangent tensor in `frame`.
+    /// One smoothing step at `v`: its own and its 1-ring's world tensors with their
+    /// smoothing weights, summed for reading in `v`'s plane.
     #[inline(always)]
-    fn smoothed_tensor(
-        &self,
-        tensors: &[Sym],
-        weights: &[f32],
-        v: usize,
-        frame: &Frame,
-    ) -> [f32; 3] {
-        let normals = &self.metric().normals;
+    fn smoothing_sum(&self, tensors: &[Sym], weights: &[f32], v: usize) -> Transport {
+        let metric = self.metric();
         let mut sum = Transport::default();
-        sum.add(self.metric().point_areas[v] as f32, &tensors[v], normals[v]);
+        sum.add(metric.point_areas[v] as f32, &tensors[v], metric.normals[v]);
         let span = self.neighbor_span(v);
         for (&j, &w) in self.neighbors[span.clone()].iter().zip(&weights[span]) {
             let j = j as usize;
-            sum.add(w, &tensors[j], normals[j]);
+            sum.add(w, &tensors[j], metric.normals[j]);
         }
-        sum.read(frame)
+        sum
     }
 
     /// Smoothing weight of every 1-ring neighbour, aligned with the flat neighbour array
@@ -665,12 +662,6 @@ impl Frame {
         }
     }
 
-    /// The world tensor of the tangent tensor `[kuu, kuv, kww]` in this frame.
-    #[inline(always)]
-    fn embed(&self, k: [f32; 3]) -> Sym {
-        embed(self.u, self.w, k)
-    }
-
     /// The tangent tensor `[kuu, kuw, kww]` of the world tensor `m` in this frame.
     #[inline(always)]
     fn tangent(&self, m: &Sym) -> [f32; 3] {
@@ -681,22 +672,6 @@ impl Frame {
             sym_mul(m, self.w).dot(self.w),
         ]
     }
-}
-
-/// `kuu·t tᵀ + kuv·(t bᵀ + b tᵀ) + kvv·b bᵀ`, computed as `t pᵀ + b qᵀ` with
-/// `p = kuu·t + kuv·b`, `q = kuv·t + kvv·b`.
-#[inline(always)]
-fn embed(t: Vec3, b: Vec3, [kuu, kuv, kvv]: [f32; 3]) -> Sym {
-    let p = t * kuu + b * kuv;
-    let q = t * kuv + b * kvv;
-    [
-        t.x * p.x + b.x * q.x,
-        t.x * p.y + b.x * q.y,
-        t.x * p.z + b.x * q.z,
-        t.y * p.y + b.y * q.y,
-        t.y * p.z + b.y * q.z,
-        t.z * p.z + b.z * q.z,
-    ]
 }
 
 /// `P m P` with `P = I − n nᵀ`: the part of `m` tangent to the plane of unit normal `n`
@@ -762,44 +737,44 @@ impl Transport {
         self.c[2] += s * f32x8::splat(weight * normal.z);
     }
 
-    /// The tangent tensor `[kuu, kuw, kww]` in `frame`: the weighted mean of the senders.
+    /// The senders' sum read in the plane of unit normal `n`, still unnormalised and with
+    /// components along `n` (which tangent read-outs ignore).
     #[inline(always)]
-    fn read(&self, frame: &Frame) -> [f32; 3] {
-        if self.weight <= 0.0 {
-            return [0.0; 3];
-        }
-        let n = frame.n;
+    fn corrected(&self, n: Vec3) -> Sym {
         let lanes = |x: f32x8| -> Sym {
             let x = x.to_array();
             [x[0], x[1], x[2], x[3], x[4], x[5]]
         };
         let g = self.c.map(|c| sym_mul(&lanes(c), n));
         let a = lanes(self.a);
-        let m: Sym = [
+        [
             a[0] - g[0].x,
             a[1] - 0.5 * (g[0].y + g[1].x),
             a[2] - 0.5 * (g[0].z + g[2].x),
             a[3] - g[1].y,
             a[4] - 0.5 * (g[1].z + g[2].y),
             a[5] - g[2].z,
-        ];
-        let inverse = 1.0 / self.weight;
-        frame.tangent(&m).map(|x| x * inverse)
+        ]
     }
-}
 
-/// One sender of [`Transport`] taken alone: the world tensor `tensor` (tangent to `from`)
-/// as read in the plane of normal `to`, `S − ½(m gᵀ + g mᵀ)` with `g = S·to`, `m = from`.
-#[inline(always)]
-fn transport(tensor: &Sym, from: Vec3, to: Vec3) -> Sym {
-    let g = sym_mul(tensor, to);
-    let m = from;
-    [
-        tensor[0] - m.x * g.x,
-        tensor[1] - 0.5 * (m.x * g.y + g.x * m.y),
-        tensor[2] - 0.5 * (m.x * g.z + g.x * m.z),
-        tensor[3] - m.y * g.y,
-        tensor[4] - 0.5 * (m.y * g.z + g.y * m.z),
-        tensor[5] - m.z * g.z,
-    ]
+    /// The tangent tensor `[kuu, kuw, kww]` in `frame`: the weighted mean of the senders.
+    #[inline(always)]
+    fn read(&self, frame: &Frame) -> [f32; 3] {
+        if self.weight <= 0.0 {
+            return [0.0; 3];
+        }
+        let inverse = 1.0 / self.weight;
+        frame.tangent(&self.corrected(frame.n)).map(|x| x * inverse)
+    }
+
+    /// The weighted mean of the senders as a world tensor tangent to the unit normal `n`
+    /// (what [`read`](Self::read) gives, embedded back, without building a frame).
+    #[inline(always)]
+    fn mean_in_plane(&self, n: Vec3) -> Sym {
+        if self.weight <= 0.0 {
+            return [0.0; 6];
+        }
+        let inverse = 1.0 / self.weight;
+        project(&self.corrected(n), n).map(|x| x * inverse)
+    }
 }

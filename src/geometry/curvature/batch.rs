@@ -1,0 +1,311 @@
+//! The default estimator's face stage, eight faces at a time.
+//!
+//! The scalar fit (`SurfaceMesh::face_fit`, which the raw Rusinkiewicz estimator uses) is
+//! about 250 dependent f64 operations per face; as the default estimator's face stage it was
+//! 40 % of its time. Here lane `l` of every vector holds face `l` of a batch (structure of
+//! arrays), so each operation serves eight faces (two SSE instructions, or one where the
+//! build enables AVX). The arithmetic is that of `face_fit`, the embedding of its tensor,
+//! the [`Transport`](super::Transport) correction and
+//! [`mixed_corner_areas`](crate::geometry::mesh::mixed_corner_areas), with one change of
+//! precision: edges are differenced in f64 (so a small face far from the origin keeps its
+//! shape) and the system is set up in f32, whose entries are sums of products without
+//! cancellation, accurate to 1e-7, while its right-hand side is already limited by the f32
+//! normals' differences. The solve, where a sliver's conditioning amplifies rounding, stays
+//! in f64. Every accuracy figure matches the scalar path to the digits the tests print.
+
+use std::ops::{Add, Mul, Range, Sub};
+
+use glam::Vec3;
+use wide::{CmpGt, CmpLe, f32x8, f64x4};
+
+use super::Sym;
+use crate::geometry::mesh::SurfaceMesh;
+
+/// Faces per batch: the lanes of an `f32x8`.
+pub(super) const BATCH: usize = 8;
+
+/// Eight 3-vectors, one per lane.
+#[derive(Clone, Copy)]
+struct V3 {
+    x: f32x8,
+    y: f32x8,
+    z: f32x8,
+}
+
+impl V3 {
+    #[inline(always)]
+    fn gather(lanes: &[Vec3; BATCH]) -> Self {
+        Self {
+            x: f32x8::new(lanes.map(|v| v.x)),
+            y: f32x8::new(lanes.map(|v| v.y)),
+            z: f32x8::new(lanes.map(|v| v.z)),
+        }
+    }
+
+    #[inline(always)]
+    fn dot(self, o: Self) -> f32x8 {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+
+    #[inline(always)]
+    fn cross(self, o: Self) -> Self {
+        Self {
+            x: self.y * o.z - self.z * o.y,
+            y: self.z * o.x - self.x * o.z,
+            z: self.x * o.y - self.y * o.x,
+        }
+    }
+
+    #[inline(always)]
+    fn scale(self, s: f32x8) -> Self {
+        Self {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+
+    #[inline(always)]
+    fn select(mask: f32x8, t: Self, f: Self) -> Self {
+        Self {
+            x: mask.blend(t.x, f.x),
+            y: mask.blend(t.y, f.y),
+            z: mask.blend(t.z, f.z),
+        }
+    }
+}
+
+impl Add for V3 {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self {
+            x: self.x + o.x,
+            y: self.y + o.y,
+            z: self.z + o.z,
+        }
+    }
+}
+
+impl Sub for V3 {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Self {
+            x: self.x - o.x,
+            y: self.y - o.y,
+            z: self.z - o.z,
+        }
+    }
+}
+
+impl Mul<f32x8> for V3 {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, s: f32x8) -> Self {
+        self.scale(s)
+    }
+}
+
+/// Eight symmetric 3×3 tensors, components `xx xy xz yy yz zz`.
+type Sym8 = [f32x8; 6];
+
+#[inline(always)]
+fn sym_mul(m: &Sym8, x: V3) -> V3 {
+    V3 {
+        x: m[0] * x.x + m[1] * x.y + m[2] * x.z,
+        y: m[1] * x.x + m[3] * x.y + m[4] * x.z,
+        z: m[2] * x.x + m[4] * x.y + m[5] * x.z,
+    }
+}
+
+/// Mixed Voronoi areas of the corners, lane by lane as
+/// [`mixed_corner_areas`](crate::geometry::mesh::mixed_corner_areas) (same branch order).
+#[inline(always)]
+fn mixed_corner_areas(l2: [f32x8; 3], area: f32x8) -> [f32x8; 3] {
+    let zero = f32x8::ZERO;
+    let w = [
+        l2[0] * (l2[1] + l2[2] - l2[0]),
+        l2[1] * (l2[2] + l2[0] - l2[1]),
+        l2[2] * (l2[0] + l2[1] - l2[2]),
+    ];
+    let obtuse = w.map(|w| w.cmp_le(zero));
+    let half = area * f32x8::splat(0.5);
+    let quarter = area * f32x8::splat(0.25);
+    let s = half / (w[0] + w[1] + w[2]);
+    let voronoi = [s * (w[1] + w[2]), s * (w[2] + w[0]), s * (w[0] + w[1])];
+    [
+        obtuse[0].blend(half, (obtuse[1] | obtuse[2]).blend(quarter, voronoi[0])),
+        obtuse[0].blend(
+            quarter,
+            obtuse[1].blend(half, obtuse[2].blend(quarter, voronoi[1])),
+        ),
+        (obtuse[0] | obtuse[1]).blend(quarter, obtuse[2].blend(half, voronoi[2])),
+    ]
+}
+
+/// [`super::solve_fit`] on four systems at once.
+#[inline(always)]
+fn solve_fit(uu: f64x4, uv: f64x4, vv: f64x4, rhs: [f64x4; 3]) -> [f64x4; 3] {
+    let (a, b, c, d, e) = (uu, uv, uu + vv, uv, vv);
+    let cofactor00 = c * e - d * d;
+    let det = a * cofactor00 - b * b * e;
+    let scale = a.max(c).max(e);
+    // Also false for NaN: such a face contributes nothing.
+    let well_conditioned = det
+        .abs()
+        .cmp_gt(f64x4::splat(1e-14) * scale * scale * scale);
+    let inverse = f64x4::ONE / det;
+    let (adj01, adj02, adj11, adj12, adj22) = (-b * e, b * d, a * e, -a * d, a * c - b * b);
+    let zero = f64x4::ZERO;
+    [
+        well_conditioned.blend(
+            (cofactor00 * rhs[0] + adj01 * rhs[1] + adj02 * rhs[2]) * inverse,
+            zero,
+        ),
+        well_conditioned.blend(
+            (adj01 * rhs[0] + adj11 * rhs[1] + adj12 * rhs[2]) * inverse,
+            zero,
+        ),
+        well_conditioned.blend(
+            (adj02 * rhs[0] + adj12 * rhs[1] + adj22 * rhs[2]) * inverse,
+            zero,
+        ),
+    ]
+}
+
+/// Eight lanes of f32 solved as two halves of four f64 lanes.
+#[inline(always)]
+fn solve_fit_f32(uu: f32x8, uv: f32x8, vv: f32x8, rhs: [f32x8; 3]) -> [f32x8; 3] {
+    let halves = |x: f32x8| {
+        let x = x.to_array();
+        let wide = |h: usize| f64x4::new(std::array::from_fn(|i| f64::from(x[4 * h + i])));
+        [wide(0), wide(1)]
+    };
+    let (uu, uv, vv) = (halves(uu), halves(uv), halves(vv));
+    let rhs = rhs.map(halves);
+    let solved: [[f64x4; 3]; 2] =
+        std::array::from_fn(|h| solve_fit(uu[h], uv[h], vv[h], [rhs[0][h], rhs[1][h], rhs[2][h]]));
+    std::array::from_fn(|k| {
+        let (lo, hi) = (solved[0][k].to_array(), solved[1][k].to_array());
+        f32x8::new(std::array::from_fn(|i| {
+            (if i < 4 { lo[i] } else { hi[i - 4] }) as f32
+        }))
+    })
+}
+
+impl SurfaceMesh {
+    /// Fits the faces of `batch` (one to [`BATCH`]) and adds, at each of their corners in
+    /// `owned`, the face's tensor transported into the corner's plane and weighted by its
+    /// mixed area, to `out[corner − owned.start]`.
+    #[inline(always)]
+    pub(super) fn accumulate_face_batch(
+        &self,
+        batch: &[&[u32; 3]],
+        normals: &[Vec3],
+        owned: &Range<u32>,
+        out: &mut [Sym],
+    ) {
+        debug_assert!(!batch.is_empty() && batch.len() <= BATCH);
+        // Unused lanes repeat the first face; they are computed and never added.
+        let face = |l: usize| batch.get(l).copied().unwrap_or(batch[0]);
+        let mut edges = [[Vec3::ZERO; BATCH]; 2];
+        let mut normal_differences = [[Vec3::ZERO; BATCH]; 2];
+        for l in 0..BATCH {
+            let f = face(l);
+            let p = f.map(|i| self.positions[i as usize]);
+            let n = f.map(|i| normals[i as usize]);
+            // Edge i runs between the two corners other than i.
+            edges[0][l] = (p[2] - p[1]).as_vec3();
+            edges[1][l] = (p[0] - p[2]).as_vec3();
+            normal_differences[0][l] = n[2] - n[1];
+            normal_differences[1][l] = n[0] - n[2];
+        }
+        let (e0, e1) = (V3::gather(&edges[0]), V3::gather(&edges[1]));
+        let (dn0, dn1) = (
+            V3::gather(&normal_differences[0]),
+            V3::gather(&normal_differences[1]),
+        );
+
+        let len0_sq = e0.dot(e0);
+        let len0 = len0_sq.sqrt();
+        let cross = e0.cross(e1);
+        let cross_len = cross.dot(cross).sqrt();
+        let corner_areas = mixed_corner_areas(
+            [len0_sq, e1.dot(e1), (e0 + e1).dot(e0 + e1)],
+            cross_len * f32x8::splat(0.5),
+        );
+        let zero = f32x8::ZERO;
+        let valid = len0.cmp_gt(zero) & cross_len.cmp_gt(zero) & (len0 * cross_len).is_finite();
+        let one = f32x8::ONE;
+        let t = e0 * (one / len0);
+        let n = cross * (one / cross_len);
+        let b = n.cross(t);
+        let (u0, u1, v1) = (len0, e1.dot(t), e1.dot(b));
+        let (u2, v2) = (zero - u0 - u1, zero - v1);
+        let (dnu0, dnv0, dnu1, dnv1) = (dn0.dot(t), dn0.dot(b), dn1.dot(t), dn1.dot(b));
+        let (dnu2, dnv2) = (zero - dnu0 - dnu1, zero - dnv0 - dnv1);
+        let uu = u0 * u0 + u1 * u1 + u2 * u2;
+        let uv = u1 * v1 + u2 * v2;
+        let vv = v1 * v1 + v2 * v2;
+        let rhs = [
+            u0 * dnu0 + u1 * dnu1 + u2 * dnu2,
+            v1 * dnu1 + v2 * dnu2 + u0 * dnv0 + u1 * dnv1 + u2 * dnv2,
+            v1 * dnv1 + v2 * dnv2,
+        ];
+        let [kuu, kuv, kvv] = solve_fit_f32(uu, uv, vv, rhs);
+        // A degenerate face contributes nothing (its areas still count in the vertex's).
+        let none = V3 {
+            x: zero,
+            y: zero,
+            z: zero,
+        };
+        let (t, b, n) = (
+            V3::select(valid, t, none),
+            V3::select(valid, b, none),
+            V3::select(valid, n, none),
+        );
+
+        // The face's world tensor kuu·t tᵀ + kuv·(t bᵀ + b tᵀ) + kvv·b bᵀ, as t pᵀ + b qᵀ.
+        let p = t * kuu + b * kuv;
+        let q = t * kuv + b * kvv;
+        let tensor: Sym8 = [
+            t.x * p.x + b.x * q.x,
+            t.x * p.y + b.x * q.y,
+            t.x * p.z + b.x * q.z,
+            t.y * p.y + b.y * q.y,
+            t.y * p.z + b.y * q.z,
+            t.z * p.z + b.z * q.z,
+        ];
+
+        let half = f32x8::splat(0.5);
+        for (corner, area) in corner_areas.iter().enumerate() {
+            if !batch.iter().any(|f| owned.contains(&f[corner])) {
+                continue;
+            }
+            let receiver = V3::gather(&std::array::from_fn(|l| normals[face(l)[corner] as usize]));
+            // Read in the receiving vertex's plane (`Transport`): S − ½(m gᵀ + g mᵀ) with
+            // g = S·receiver and m the face normal.
+            let g = sym_mul(&tensor, receiver);
+            let m = n;
+            let weighted: [[f32; BATCH]; 6] = [
+                (tensor[0] - m.x * g.x) * *area,
+                (tensor[1] - half * (m.x * g.y + g.x * m.y)) * *area,
+                (tensor[2] - half * (m.x * g.z + g.x * m.z)) * *area,
+                (tensor[3] - m.y * g.y) * *area,
+                (tensor[4] - half * (m.y * g.z + g.y * m.z)) * *area,
+                (tensor[5] - m.z * g.z) * *area,
+            ]
+            .map(f32x8::to_array);
+            for (l, f) in batch.iter().enumerate() {
+                let x = f[corner];
+                if owned.contains(&x) {
+                    let sum = &mut out[(x - owned.start) as usize];
+                    for (s, w) in sum.iter_mut().zip(&weighted) {
+                        *s += w[l];
+                    }
+                }
+            }
+        }
+    }
+}
