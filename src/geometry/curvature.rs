@@ -243,11 +243,26 @@ impl SurfaceMesh {
         let n = self.vertex_count();
         let normals = &metric.normals;
         let raw = self.raw_world_tensors();
-        let weights = self.smoothing_weights();
-        let mut tensors = raw;
-        for _ in 1..SMOOTHING_PASSES {
+        // The first pass also computes the weights, which the later passes reuse.
+        let mut weights = vec![0.0f32; self.neighbors.len()];
+        let mut tensors = vec![[0.0f32; 6]; n];
+        self.ring_chunks(&mut weights, &mut tensors)
+            .into_par_iter()
+            .for_each(|(vertices, ring_weights, out)| {
+                let base = self.neighbor_offsets[vertices.start] as usize;
+                for (v, out) in vertices.zip(out) {
+                    let span = self.neighbor_span(v);
+                    let ring_weights = &mut ring_weights[span.start - base..span.end - base];
+                    self.fill_smoothing_weights(v, ring_weights);
+                    *out = self
+                        .smoothing_sum(&raw, ring_weights, v)
+                        .mean_in_plane(normals[v]);
+                }
+            });
+        drop(raw);
+        for _ in 2..SMOOTHING_PASSES {
             tensors = par_map(n, |v| {
-                self.smoothing_sum(&tensors, &weights, v)
+                self.smoothing_sum(&tensors, &weights[self.neighbor_span(v)], v)
                     .mean_in_plane(normals[v])
             });
         }
@@ -258,7 +273,7 @@ impl SurfaceMesh {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
             let k = self
-                .smoothing_sum(&tensors, &weights, v)
+                .smoothing_sum(&tensors, &weights[self.neighbor_span(v)], v)
                 .read(&frame)
                 .map(f64::from);
             principal(
@@ -319,61 +334,65 @@ impl SurfaceMesh {
     }
 
     /// One smoothing step at `v`: its own and its 1-ring's world tensors with their
-    /// smoothing weights, summed for reading in `v`'s plane.
+    /// smoothing weights (`ring_weights`, aligned with [`SurfaceMesh::neighbors`]), summed
+    /// for reading in `v`'s plane.
     #[inline(always)]
-    fn smoothing_sum(&self, tensors: &[Sym], weights: &[f32], v: usize) -> Transport {
+    fn smoothing_sum(&self, tensors: &[Sym], ring_weights: &[f32], v: usize) -> Transport {
         let metric = self.metric();
         let mut sum = Transport::default();
         sum.add(metric.point_areas[v] as f32, &tensors[v], metric.normals[v]);
-        let span = self.neighbor_span(v);
-        for (&j, &w) in self.neighbors[span.clone()].iter().zip(&weights[span]) {
+        for (&j, &w) in self.neighbors(v).iter().zip(ring_weights) {
             let j = j as usize;
             sum.add(w, &tensors[j], metric.normals[j]);
         }
         sum
     }
 
-    /// Smoothing weight of every 1-ring neighbour, aligned with the flat neighbour array
-    /// (computed once, used by every pass).
-    fn smoothing_weights(&self) -> Vec<f32> {
+    /// Smoothing weight of each 1-ring neighbour of `v`, into `out` (aligned with
+    /// [`SurfaceMesh::neighbors`]): `area_j · (1 − d²/R²)²` within R, zero beyond it and
+    /// across a fold (normals 90° or more apart).
+    #[inline(always)]
+    fn fill_smoothing_weights(&self, v: usize, out: &mut [f32]) {
         let metric = self.metric();
         let normals = &metric.normals;
-        let mut weights = vec![0.0f32; self.neighbors.len()];
-        let fill = |vertices: std::ops::Range<usize>, out: &mut [f32]| {
-            let base = self.neighbor_offsets[vertices.start] as usize;
-            for v in vertices {
-                let radius = SMOOTHING_RADIUS * metric.mean_edge[v];
-                if radius <= 0.0 {
-                    continue;
-                }
-                let inv_radius_sq = 1.0 / (radius * radius);
-                let p = self.positions[v];
-                let span = self.neighbor_span(v);
-                let slots = &mut out[span.start - base..span.end - base];
-                for (slot, &j) in slots.iter_mut().zip(&self.neighbors[span]) {
-                    let j = j as usize;
-                    let falloff = 1.0 - self.positions[j].distance_squared(p) * inv_radius_sq;
-                    if falloff > 0.0 && normals[j].dot(normals[v]) > 0.0 {
-                        *slot = (metric.point_areas[j] * falloff * falloff) as f32;
-                    }
-                }
-            }
-        };
-        // Chunks of whole vertices, so each task owns a contiguous range of the flat array.
+        let radius = SMOOTHING_RADIUS * metric.mean_edge[v];
+        if radius <= 0.0 {
+            out.fill(0.0);
+            return;
+        }
+        let inv_radius_sq = 1.0 / (radius * radius);
+        let p = self.positions[v];
+        for (slot, &j) in out.iter_mut().zip(self.neighbors(v)) {
+            let j = j as usize;
+            let falloff = 1.0 - self.positions[j].distance_squared(p) * inv_radius_sq;
+            *slot = if falloff > 0.0 && normals[j].dot(normals[v]) > 0.0 {
+                (metric.point_areas[j] * falloff * falloff) as f32
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// Splits per-edge data (aligned with the flat neighbour array) and per-vertex data into
+    /// chunks of whole vertices, so that parallel tasks own disjoint ranges of both.
+    fn ring_chunks<'a, E, V>(
+        &self,
+        mut per_edge: &'a mut [E],
+        mut per_vertex: &'a mut [V],
+    ) -> Vec<(std::ops::Range<usize>, &'a mut [E], &'a mut [V])> {
         let vertex_count = self.vertex_count();
         let mut chunks = Vec::new();
-        let mut rest: &mut [f32] = &mut weights;
         for start in (0..vertex_count).step_by(PARALLEL_MIN) {
             let end = (start + PARALLEL_MIN).min(vertex_count);
-            let len = (self.neighbor_offsets[end] - self.neighbor_offsets[start]) as usize;
-            let (head, tail) = rest.split_at_mut(len);
-            chunks.push((start..end, head));
-            rest = tail;
+            let edges = (self.neighbor_offsets[end] - self.neighbor_offsets[start]) as usize;
+            let (edge_head, edge_tail) = std::mem::take(&mut per_edge).split_at_mut(edges);
+            let (vertex_head, vertex_tail) =
+                std::mem::take(&mut per_vertex).split_at_mut(end - start);
+            chunks.push((start..end, edge_head, vertex_head));
+            per_edge = edge_tail;
+            per_vertex = vertex_tail;
         }
         chunks
-            .into_par_iter()
-            .for_each(|(vertices, out)| fill(vertices, out));
-        weights
     }
 
     /// Taubin 1995: M = Σ w_ij κ_ij T_ij T_ijᵀ over the 1-ring, with κ_ij the normal
