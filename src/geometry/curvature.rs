@@ -29,6 +29,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
+use super::memory::zeroed_vec;
 use super::mesh::{PARALLEL_MIN, SurfaceMesh, mixed_corner_areas, par_map, vertex_chunk_len};
 
 mod batch;
@@ -123,8 +124,6 @@ struct FaceFit {
 /// The kernel is close to a Gaussian of σ = 0.8 edge lengths but needs no `exp` and
 /// vanishes past the 1-ring.
 const SMOOTHING_RADIUS: f64 = 1.75;
-/// Smoothing passes over the 1-ring; two give a 2-ring support.
-const SMOOTHING_PASSES: usize = 2;
 
 impl SurfaceMesh {
     /// Runs `method` on this surface. Computes normals and areas on first use.
@@ -234,18 +233,19 @@ impl SurfaceMesh {
 
     /// The default estimator. Per face, the fitted tensor becomes a world-space tensor; per
     /// vertex these are accumulated with corner-area weights and transported into the
-    /// vertex's tangent plane ([`raw_world_tensors`](Self::raw_world_tensors)), then averaged [`SMOOTHING_PASSES`] times over the 1-ring
-    /// (the vertex included) with weights `area_j · (1 − d²/R²)²`, R = [`SMOOTHING_RADIUS`] ×
-    /// the vertex's mean edge length. A neighbour whose normal turns away by 90° or more lies
-    /// across a crease or fold and is left out.
+    /// vertex's tangent plane ([`raw_world_tensors`](Self::raw_world_tensors)), then averaged
+    /// twice over the 1-ring (the vertex included; two passes give a 2-ring support, and one
+    /// leaves the noise test's cylinder at 46 % error) with weights `area_j · (1 − d²/R²)²`,
+    /// R = [`SMOOTHING_RADIUS`] × the vertex's mean edge length. A neighbour whose normal
+    /// turns away by 90° or more lies across a crease or fold and is left out.
     fn smoothed_curvature(&self) -> Curvature {
         let metric = self.metric();
         let n = self.vertex_count();
         let normals = &metric.normals;
         let raw = self.raw_world_tensors();
         // The first pass also computes the weights, which the later passes reuse.
-        let mut weights = vec![0.0f32; self.neighbors.len()];
-        let mut tensors = vec![[0.0f32; 6]; n];
+        let mut weights = zeroed_vec(self.neighbors.len());
+        let mut tensors = zeroed_vec(n);
         self.ring_chunks(&mut weights, &mut tensors)
             .into_par_iter()
             .for_each(|(vertices, ring_weights, out)| {
@@ -260,13 +260,7 @@ impl SurfaceMesh {
                 }
             });
         drop(raw);
-        for _ in 2..SMOOTHING_PASSES {
-            tensors = par_map(n, |v| {
-                self.smoothing_sum(&tensors, &weights[self.neighbor_span(v)], v)
-                    .mean_in_plane(normals[v])
-            });
-        }
-        // The last pass goes straight to principal curvatures.
+        // The second and last pass goes straight to principal curvatures.
         Curvature::from_fn(n, self.scale, |v| {
             let frame = Frame::new(normals[v]);
             if frame.n == Vec3::ZERO {
@@ -299,7 +293,7 @@ impl SurfaceMesh {
         let metric = self.metric();
         let normals = &metric.normals;
         let n = self.vertex_count();
-        let mut raw = vec![[0.0f32; 6]; n];
+        let mut raw = zeroed_vec(n);
         let chunk_len = vertex_chunk_len(n);
         raw.par_chunks_mut(chunk_len)
             .enumerate()
@@ -548,12 +542,12 @@ impl Curvature {
         principal: impl Fn(usize) -> (f64, f64, DVec3, DVec3) + Sync,
     ) -> Self {
         let mut out = Self {
-            k1: vec![0.0; n],
-            k2: vec![0.0; n],
-            mean: vec![0.0; n],
-            gauss: vec![0.0; n],
-            dir1: vec![Vec3::ZERO; n],
-            dir2: vec![Vec3::ZERO; n],
+            k1: zeroed_vec(n),
+            k2: zeroed_vec(n),
+            mean: zeroed_vec(n),
+            gauss: zeroed_vec(n),
+            dir1: zeroed_vec(n),
+            dir2: zeroed_vec(n),
         };
         (
             out.k1.par_iter_mut(),

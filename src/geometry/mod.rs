@@ -18,6 +18,7 @@
 //! ```
 
 mod curvature;
+mod memory;
 mod mesh;
 mod normalize;
 mod saliency;
