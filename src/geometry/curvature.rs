@@ -334,7 +334,7 @@ impl SurfaceMesh {
     fn smoothing_sum(&self, tensors: &[Sym], ring_weights: &[f32], v: usize) -> Transport {
         let metric = self.metric();
         let mut sum = Transport::default();
-        sum.add(metric.point_areas[v] as f32, &tensors[v], metric.normals[v]);
+        sum.add_own(metric.point_areas[v] as f32, &tensors[v]);
         for (&j, &w) in self.neighbors(v).iter().zip(ring_weights) {
             let j = j as usize;
             sum.add(w, &tensors[j], metric.normals[j]);
@@ -748,6 +748,15 @@ impl Transport {
         self.c[0] += s * f32x8::splat(weight * normal.x);
         self.c[1] += s * f32x8::splat(weight * normal.y);
         self.c[2] += s * f32x8::splat(weight * normal.z);
+    }
+
+    /// Adds `weight ×` a tensor already tangent to the receiving plane (the receiver's own):
+    /// its correction `S·n` is zero, so it needs no `C` terms.
+    #[inline(always)]
+    fn add_own(&mut self, weight: f32, tensor: &Sym) {
+        self.weight += weight;
+        let [xx, xy, xz, yy, yz, zz] = *tensor;
+        self.a += f32x8::new([xx, xy, xz, yy, yz, zz, 0.0, 0.0]) * f32x8::splat(weight);
     }
 
     /// The senders' sum read in the plane of unit normal `n`, still unnormalised and with
