@@ -29,7 +29,6 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::memory::zeroed_vec;
 use super::mesh::{PARALLEL_MIN, SurfaceMesh, mixed_corner_areas, par_map, vertex_chunk_len};
 
 mod batch;
@@ -244,8 +243,8 @@ impl SurfaceMesh {
         let normals = &metric.normals;
         let raw = self.raw_world_tensors();
         // The first pass also computes the weights, which the later passes reuse.
-        let mut weights = zeroed_vec(self.neighbors.len());
-        let mut tensors = zeroed_vec(n);
+        let mut weights = vec![0.0f32; self.neighbors.len()];
+        let mut tensors = vec![[0.0f32; 6]; n];
         self.ring_chunks(&mut weights, &mut tensors)
             .into_par_iter()
             .for_each(|(vertices, ring_weights, out)| {
@@ -293,7 +292,7 @@ impl SurfaceMesh {
         let metric = self.metric();
         let normals = &metric.normals;
         let n = self.vertex_count();
-        let mut raw = zeroed_vec(n);
+        let mut raw = vec![[0.0f32; 6]; n];
         let chunk_len = vertex_chunk_len(n);
         raw.par_chunks_mut(chunk_len)
             .enumerate()
@@ -542,12 +541,12 @@ impl Curvature {
         principal: impl Fn(usize) -> (f64, f64, DVec3, DVec3) + Sync,
     ) -> Self {
         let mut out = Self {
-            k1: zeroed_vec(n),
-            k2: zeroed_vec(n),
-            mean: zeroed_vec(n),
-            gauss: zeroed_vec(n),
-            dir1: zeroed_vec(n),
-            dir2: zeroed_vec(n),
+            k1: vec![0.0; n],
+            k2: vec![0.0; n],
+            mean: vec![0.0; n],
+            gauss: vec![0.0; n],
+            dir1: vec![Vec3::ZERO; n],
+            dir2: vec![Vec3::ZERO; n],
         };
         (
             out.k1.par_iter_mut(),

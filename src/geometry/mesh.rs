@@ -6,8 +6,6 @@ use std::sync::OnceLock;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
-use super::memory::zeroed_vec;
-
 /// Why a mesh cannot be analysed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GeometryError {
@@ -230,9 +228,9 @@ impl SurfaceMesh {
         self.metric.get_or_init(|| {
             let n = self.vertex_count();
             let mut metric = Metric {
-                normals: zeroed_vec(n),
-                point_areas: zeroed_vec(n),
-                mean_edge: zeroed_vec(n),
+                normals: vec![Vec3::ZERO; n],
+                point_areas: vec![0.0; n],
+                mean_edge: vec![0.0; n],
             };
             let chunk_len = vertex_chunk_len(n);
             metric

@@ -18,7 +18,6 @@
 //! ```
 
 mod curvature;
-mod memory;
 mod mesh;
 mod normalize;
 mod saliency;
