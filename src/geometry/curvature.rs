@@ -512,7 +512,12 @@ fn principal([a, b, c]: [f64; 3], u: DVec3, w: DVec3, n: DVec3) -> (f64, f64, DV
     // better conditioned; umbilic points (radius 0) take u.
     let (x, y) = if a >= c { (k1 - c, b) } else { (b, k1 - a) };
     let len = (x * x + y * y).sqrt();
-    let d1 = if len > 0.0 { (u * x + w * y) / len } else { u };
+    // One division for the three components.
+    let d1 = if len > 0.0 {
+        (u * x + w * y) * (1.0 / len)
+    } else {
+        u
+    };
     (k1, mid - radius, d1, n.cross(d1))
 }
 
@@ -540,6 +545,7 @@ impl Curvature {
         scale: f64,
         principal: impl Fn(usize) -> (f64, f64, DVec3, DVec3) + Sync,
     ) -> Self {
+        let inverse_scale = 1.0 / scale;
         let mut out = Self {
             k1: vec![0.0; n],
             k2: vec![0.0; n],
@@ -561,7 +567,7 @@ impl Curvature {
             .enumerate()
             .for_each(|(v, (k1_out, k2_out, mean, gauss, dir1, dir2))| {
                 let (k1, k2, d1, d2) = principal(v);
-                let (k1, k2) = (k1 / scale, k2 / scale);
+                let (k1, k2) = (k1 * inverse_scale, k2 * inverse_scale);
                 *k1_out = finite_f32(k1);
                 *k2_out = finite_f32(k2);
                 *mean = finite_f32(0.5 * (k1 + k2));
