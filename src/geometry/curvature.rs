@@ -244,7 +244,7 @@ impl SurfaceMesh {
         let raw = self.raw_world_tensors();
         // The first pass also computes the weights, which the later passes reuse.
         let mut weights = vec![0.0f32; self.neighbors.len()];
-        let mut tensors = vec![[0.0f32; 6]; n];
+        let mut tensors = vec![[0.0f32; 8]; n];
         self.ring_chunks(&mut weights, &mut tensors)
             .into_par_iter()
             .for_each(|(vertices, ring_weights, out)| {
@@ -292,7 +292,7 @@ impl SurfaceMesh {
         let metric = self.metric();
         let normals = &metric.normals;
         let n = self.vertex_count();
-        let mut raw = vec![[0.0f32; 6]; n];
+        let mut raw = vec![[0.0f32; 8]; n];
         let chunk_len = vertex_chunk_len(n);
         raw.par_chunks_mut(chunk_len)
             .enumerate()
@@ -302,7 +302,7 @@ impl SurfaceMesh {
                 // Written before the adds read them, so that fresh pages are not first mapped
                 // to the shared zero page and then copied on write (with a TLB shoot-down
                 // across threads: a third of this stage's time when measured).
-                out.fill([0.0; 6]);
+                out.fill([0.0; 8]);
                 let mut batch: [&[u32; 3]; BATCH] = [&[0; 3]; BATCH];
                 let mut len = 0;
                 for face in self.faces_touching(owned.clone()) {
@@ -649,8 +649,9 @@ fn solve_fit(uu: f64, uv: f64, vv: f64, rhs: [f64; 3]) -> [f64; 3] {
     ]
 }
 
-/// Symmetric 3×3 tensor in world coordinates, components `xx xy xz yy yz zz`.
-type Sym = [f32; 6];
+/// Symmetric 3×3 tensor in world coordinates, components `xx xy xz yy yz zz`, then two
+/// zero lanes: stored arrays of them load and accumulate as one `f32x8` each.
+type Sym = [f32; 8];
 
 /// A vertex's tangent frame in f32.
 struct Frame {
@@ -706,6 +707,8 @@ fn project(m: &Sym, n: Vec3) -> Sym {
         m[3] - 2.0 * n.y * h.y,
         m[4] - (n.y * h.z + h.y * n.z),
         m[5] - 2.0 * n.z * h.z,
+        0.0,
+        0.0,
     ]
 }
 
@@ -747,8 +750,7 @@ impl Transport {
     #[inline(always)]
     fn add(&mut self, weight: f32, tensor: &Sym, normal: Vec3) {
         self.weight += weight;
-        let [xx, xy, xz, yy, yz, zz] = *tensor;
-        let s = f32x8::new([xx, xy, xz, yy, yz, zz, 0.0, 0.0]);
+        let s = f32x8::from(*tensor);
         self.a += s * f32x8::splat(weight);
         self.c[0] += s * f32x8::splat(weight * normal.x);
         self.c[1] += s * f32x8::splat(weight * normal.y);
@@ -760,20 +762,15 @@ impl Transport {
     #[inline(always)]
     fn add_own(&mut self, weight: f32, tensor: &Sym) {
         self.weight += weight;
-        let [xx, xy, xz, yy, yz, zz] = *tensor;
-        self.a += f32x8::new([xx, xy, xz, yy, yz, zz, 0.0, 0.0]) * f32x8::splat(weight);
+        self.a += f32x8::from(*tensor) * f32x8::splat(weight);
     }
 
     /// The senders' sum read in the plane of unit normal `n`, still unnormalised and with
     /// components along `n` (which tangent read-outs ignore).
     #[inline(always)]
     fn corrected(&self, n: Vec3) -> Sym {
-        let lanes = |x: f32x8| -> Sym {
-            let x = x.to_array();
-            [x[0], x[1], x[2], x[3], x[4], x[5]]
-        };
-        let g = self.c.map(|c| sym_mul(&lanes(c), n));
-        let a = lanes(self.a);
+        let g = self.c.map(|c| sym_mul(&c.to_array(), n));
+        let a = self.a.to_array();
         [
             a[0] - g[0].x,
             a[1] - 0.5 * (g[0].y + g[1].x),
@@ -781,6 +778,8 @@ impl Transport {
             a[3] - g[1].y,
             a[4] - 0.5 * (g[1].z + g[2].y),
             a[5] - g[2].z,
+            0.0,
+            0.0,
         ]
     }
 
@@ -799,7 +798,7 @@ impl Transport {
     #[inline(always)]
     fn mean_in_plane(&self, n: Vec3) -> Sym {
         if self.weight <= 0.0 {
-            return [0.0; 6];
+            return [0.0; 8];
         }
         let inverse = 1.0 / self.weight;
         project(&self.corrected(n), n).map(|x| x * inverse)

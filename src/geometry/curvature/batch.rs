@@ -288,22 +288,22 @@ impl SurfaceMesh {
             // g = S·receiver and m the face normal.
             let g = sym_mul(&tensor, receiver);
             let m = n;
-            let weighted: [[f32; BATCH]; 6] = [
+            let weighted = f32x8::transpose([
                 (tensor[0] - m.x * g.x) * *area,
                 (tensor[1] - half * (m.x * g.y + g.x * m.y)) * *area,
                 (tensor[2] - half * (m.x * g.z + g.x * m.z)) * *area,
                 (tensor[3] - m.y * g.y) * *area,
                 (tensor[4] - half * (m.y * g.z + g.y * m.z)) * *area,
                 (tensor[5] - m.z * g.z) * *area,
-            ]
-            .map(f32x8::to_array);
-            for (l, f) in batch.iter().enumerate() {
+                zero,
+                zero,
+            ]);
+            // Transposed, lane l is face l's padded tensor: one 8-lane add per corner.
+            for (f, lane) in batch.iter().zip(weighted) {
                 let x = f[corner];
                 if owned.contains(&x) {
                     let sum = &mut out[(x - owned.start) as usize];
-                    for (s, w) in sum.iter_mut().zip(&weighted) {
-                        *s += w[l];
-                    }
+                    *sum = (f32x8::from(*sum) + lane).to_array();
                 }
             }
         }
