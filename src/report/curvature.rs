@@ -146,9 +146,11 @@ pub fn write_curvature_report(out_dir: &Path) -> Result<String, Box<dyn std::err
     for method in CurvatureMethod::ALL {
         let time = |pool: Option<&rayon::ThreadPool>| {
             let mut best = f64::INFINITY;
-            for _ in 0..3 {
+            // One warm-up run (allocator and caches), then the best of five, like a short
+            // criterion sample.
+            for run in 0..6 {
                 let mesh = big_mesh.clone_topology();
-                let run = || {
+                let timed = || {
                     let start = Instant::now();
                     let curvature = std::hint::black_box(mesh.curvature(method));
                     let elapsed = start.elapsed().as_secs_f64();
@@ -156,10 +158,13 @@ pub fn write_curvature_report(out_dir: &Path) -> Result<String, Box<dyn std::err
                     drop(curvature);
                     elapsed
                 };
-                best = best.min(match pool {
-                    Some(p) => p.install(run),
-                    None => run(),
-                });
+                let seconds = match pool {
+                    Some(p) => p.install(timed),
+                    None => timed(),
+                };
+                if run > 0 {
+                    best = best.min(seconds);
+                }
             }
             best
         };
@@ -168,6 +173,8 @@ pub fn write_curvature_report(out_dir: &Path) -> Result<String, Box<dyn std::err
     writeln!(
         md,
         "## A 524,288-vertex torus (1024 × 512)\n\n\
+         One warm-up run, then the best of five; the result's freeing is not timed (as in \
+         `cargo bench --bench curvature`).\n\n\
          | method | 1 thread (s) | µs / vertex | all threads (s) |\n|---|---:|---:|---:|"
     )?;
     for (method, one, all) in &big_rows {
