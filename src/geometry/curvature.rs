@@ -8,7 +8,7 @@
 //!   shortcut there that costs 8–26 % mean-curvature error on tori and ellipsoids).
 //! - [`CurvatureMethod::Smoothed`] (the default): the Rusinkiewicz estimate, averaged twice
 //!   over each vertex's 1-ring (a 2-ring support) with area × `(1 − d²/R²)²` weights, R set
-//!   by the local mean edge length. Raw per-face fits are noisy on irregular tessellations;
+//!   by the local (root-mean-square) edge length. Raw per-face fits are noisy on irregular tessellations;
 //!   this averaging is what brings the error down there (see `docs/curvature.md`). For speed
 //!   it carries tensors as 3D world-space tensors with a second-order transport correction
 //!   instead of rotating frames per neighbour (see [`Transport`]); it agrees with the
@@ -29,7 +29,9 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::mesh::{PARALLEL_MIN, SurfaceMesh, mixed_corner_areas, par_map, vertex_chunk_len};
+use super::mesh::{
+    Metric, PARALLEL_MIN, SurfaceMesh, mixed_corner_areas, par_map, vertex_chunk_len,
+};
 
 mod batch;
 use batch::BATCH;
@@ -119,7 +121,9 @@ struct FaceFit {
     corner_areas: [f32; 3],
 }
 
-/// Support radius of the smoothing kernel `(1 − d²/R²)²`, in mean 1-ring edge lengths.
+/// Support radius of the smoothing kernel `(1 − d²/R²)²`, in root-mean-square 1-ring edge
+/// lengths (the mean of squares needs no square root and is within a few per cent of the
+/// mean length on the meshes tested).
 /// The kernel is close to a Gaussian of σ = 0.8 edge lengths but needs no `exp` and
 /// vanishes past the 1-ring.
 const SMOOTHING_RADIUS: f64 = 1.75;
@@ -235,7 +239,7 @@ impl SurfaceMesh {
     /// vertex's tangent plane ([`raw_world_tensors`](Self::raw_world_tensors)), then averaged
     /// twice over the 1-ring (the vertex included; two passes give a 2-ring support, and one
     /// leaves the noise test's cylinder at 46 % error) with weights `area_j · (1 − d²/R²)²`,
-    /// R = [`SMOOTHING_RADIUS`] × the vertex's mean edge length. A neighbour whose normal
+    /// R = [`SMOOTHING_RADIUS`] × the vertex's RMS edge length. A neighbour whose normal
     /// turns away by 90° or more lies across a crease or fold and is left out.
     fn smoothed_curvature(&self) -> Curvature {
         let metric = self.metric();
@@ -252,9 +256,9 @@ impl SurfaceMesh {
                 for (v, out) in vertices.zip(out) {
                     let span = self.neighbor_span(v);
                     let ring_weights = &mut ring_weights[span.start - base..span.end - base];
-                    self.fill_smoothing_weights(v, ring_weights);
+                    self.fill_smoothing_weights(metric, v, ring_weights);
                     *out = self
-                        .smoothing_sum(&raw, ring_weights, v)
+                        .smoothing_sum(metric, &raw, ring_weights, v)
                         .mean_in_plane(normals[v]);
                 }
             });
@@ -265,10 +269,10 @@ impl SurfaceMesh {
             if frame.n == Vec3::ZERO {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
-            let k = self
-                .smoothing_sum(&tensors, &weights[self.neighbor_span(v)], v)
-                .read(&frame)
-                .map(f64::from);
+            let [kuu, kuw, kww] = self
+                .smoothing_sum(metric, &tensors, &weights[self.neighbor_span(v)], v)
+                .read(&frame);
+            let k = [f64::from(kuu), f64::from(kuw), f64::from(kww)];
             principal(
                 k,
                 frame.u.as_dvec3(),
@@ -319,7 +323,7 @@ impl SurfaceMesh {
                 for (v, tensor) in (start..).zip(out.iter_mut()) {
                     let area = metric.point_areas[v] as f32;
                     if area > 0.0 {
-                        *tensor = project(&tensor.map(|x| x * (1.0 / area)), normals[v]);
+                        *tensor = project(&scaled(tensor, 1.0 / area), normals[v]);
                     }
                 }
             });
@@ -330,8 +334,13 @@ impl SurfaceMesh {
     /// smoothing weights (`ring_weights`, aligned with [`SurfaceMesh::neighbors`]), summed
     /// for reading in `v`'s plane.
     #[inline(always)]
-    fn smoothing_sum(&self, tensors: &[Sym], ring_weights: &[f32], v: usize) -> Transport {
-        let metric = self.metric();
+    fn smoothing_sum(
+        &self,
+        metric: &Metric,
+        tensors: &[Sym],
+        ring_weights: &[f32],
+        v: usize,
+    ) -> Transport {
         let mut sum = Transport::default();
         sum.add_own(metric.point_areas[v] as f32, &tensors[v]);
         for (&j, &w) in self.neighbors(v).iter().zip(ring_weights) {
@@ -342,24 +351,33 @@ impl SurfaceMesh {
     }
 
     /// Smoothing weight of each 1-ring neighbour of `v`, into `out` (aligned with
-    /// [`SurfaceMesh::neighbors`]): `area_j · (1 − d²/R²)²` within R, zero beyond it and
-    /// across a fold (normals 90° or more apart).
+    /// [`SurfaceMesh::neighbors`]): `area_j · (1 − d²/R²)²` within R = [`SMOOTHING_RADIUS`] ×
+    /// the ring's root-mean-square edge length, zero beyond it and across a fold (normals 90°
+    /// or more apart).
     #[inline(always)]
-    fn fill_smoothing_weights(&self, v: usize, out: &mut [f32]) {
-        let metric = self.metric();
+    fn fill_smoothing_weights(&self, metric: &Metric, v: usize, out: &mut [f32]) {
         let normals = &metric.normals;
-        let radius = SMOOTHING_RADIUS * metric.mean_edge[v];
-        if radius <= 0.0 {
+        let ring = self.neighbors(v);
+        let p = self.positions[v];
+        // Squared lengths first (kept in `out`): their mean sets the radius, and needs no
+        // square root.
+        let mut sum_sq = 0.0;
+        for (slot, &j) in out.iter_mut().zip(ring) {
+            let d2 = self.positions[j as usize].distance_squared(p);
+            sum_sq += d2;
+            *slot = d2 as f32;
+        }
+        let radius_sq = SMOOTHING_RADIUS * SMOOTHING_RADIUS * sum_sq / ring.len().max(1) as f64;
+        if radius_sq <= 0.0 {
             out.fill(0.0);
             return;
         }
-        let inv_radius_sq = 1.0 / (radius * radius);
-        let p = self.positions[v];
-        for (slot, &j) in out.iter_mut().zip(self.neighbors(v)) {
+        let inv_radius_sq = (1.0 / radius_sq) as f32;
+        for (slot, &j) in out.iter_mut().zip(ring) {
             let j = j as usize;
-            let falloff = 1.0 - self.positions[j].distance_squared(p) * inv_radius_sq;
+            let falloff = 1.0 - *slot * inv_radius_sq;
             *slot = if falloff > 0.0 && normals[j].dot(normals[v]) > 0.0 {
-                (metric.point_areas[j] * falloff * falloff) as f32
+                (metric.point_areas[j] * f64::from(falloff * falloff)) as f32
             } else {
                 0.0
             };
@@ -712,6 +730,13 @@ fn project(m: &Sym, n: Vec3) -> Sym {
     ]
 }
 
+/// `m · s`, all eight lanes at once. (Hot paths avoid `array::map`, which the compiler does
+/// not always inline: as a call it cost the default estimator 6 %.)
+#[inline(always)]
+fn scaled(m: &Sym, s: f32) -> Sym {
+    (f32x8::from(*m) * f32x8::splat(s)).to_array()
+}
+
 #[inline(always)]
 fn sym_mul(m: &Sym, x: Vec3) -> Vec3 {
     Vec3::new(
@@ -769,7 +794,11 @@ impl Transport {
     /// components along `n` (which tangent read-outs ignore).
     #[inline(always)]
     fn corrected(&self, n: Vec3) -> Sym {
-        let g = self.c.map(|c| sym_mul(&c.to_array(), n));
+        let g = [
+            sym_mul(&self.c[0].to_array(), n),
+            sym_mul(&self.c[1].to_array(), n),
+            sym_mul(&self.c[2].to_array(), n),
+        ];
         let a = self.a.to_array();
         [
             a[0] - g[0].x,
@@ -790,7 +819,8 @@ impl Transport {
             return [0.0; 3];
         }
         let inverse = 1.0 / self.weight;
-        frame.tangent(&self.corrected(frame.n)).map(|x| x * inverse)
+        let [kuu, kuw, kww] = frame.tangent(&self.corrected(frame.n));
+        [kuu * inverse, kuw * inverse, kww * inverse]
     }
 
     /// The weighted mean of the senders as a world tensor tangent to the unit normal `n`
@@ -801,6 +831,6 @@ impl Transport {
             return [0.0; 8];
         }
         let inverse = 1.0 / self.weight;
-        project(&self.corrected(n), n).map(|x| x * inverse)
+        scaled(&project(&self.corrected(n), n), inverse)
     }
 }

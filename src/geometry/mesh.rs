@@ -108,8 +108,6 @@ pub(crate) struct Metric {
     /// [`mixed_corner_areas`]. Per-corner areas are not stored: estimators that weight by
     /// them recompute them with their face (cheaper than writing and re-reading 12 B/face).
     pub(crate) point_areas: Vec<f64>,
-    /// Mean length of the edges at each vertex (0 for isolated vertices).
-    pub(crate) mean_edge: Vec<f64>,
 }
 
 /// Below this many items, rayon's scheduling costs more than it saves.
@@ -219,7 +217,7 @@ impl SurfaceMesh {
         copy
     }
 
-    /// Normals, point areas and mean edge lengths, computed once.
+    /// Normals and point areas, computed once.
     ///
     /// Face-major within vertex chunks ([`faces_touching`](Self::faces_touching)): each
     /// face's cross product, edge lengths and corner areas are computed once per chunk
@@ -230,16 +228,14 @@ impl SurfaceMesh {
             let mut metric = Metric {
                 normals: vec![Vec3::ZERO; n],
                 point_areas: vec![0.0; n],
-                mean_edge: vec![0.0; n],
             };
             let chunk_len = vertex_chunk_len(n);
             metric
                 .normals
                 .par_chunks_mut(chunk_len)
                 .zip(metric.point_areas.par_chunks_mut(chunk_len))
-                .zip(metric.mean_edge.par_chunks_mut(chunk_len))
                 .enumerate()
-                .for_each(|(chunk, ((normals, areas), mean_edges))| {
+                .for_each(|(chunk, (normals, areas))| {
                     let start = chunk * chunk_len;
                     let owned = start as u32..(start + normals.len()) as u32;
                     // Written before the adds read them, so that fresh pages are not first
@@ -247,7 +243,12 @@ impl SurfaceMesh {
                     normals.fill(Vec3::ZERO);
                     areas.fill(0.0);
                     for face in self.faces_touching(owned.clone()) {
-                        let p = face.map(|i| self.positions[i as usize]);
+                        // (Indexing, not `array::map`, which is not always inlined.)
+                        let p = [
+                            self.positions[face[0] as usize],
+                            self.positions[face[1] as usize],
+                            self.positions[face[2] as usize],
+                        ];
                         // Edge i is opposite corner i.
                         let (e0, e1) = (p[2] - p[1], p[0] - p[2]);
                         let cross = e0.cross(e1);
@@ -269,19 +270,8 @@ impl SurfaceMesh {
                             }
                         }
                     }
-                    for ((v, normal), mean_edge) in
-                        (start..).zip(normals.iter_mut()).zip(mean_edges.iter_mut())
-                    {
+                    for normal in normals.iter_mut() {
                         *normal = normal.try_normalize().unwrap_or(Vec3::ZERO);
-                        let ring = self.neighbors(v);
-                        if !ring.is_empty() {
-                            let p = self.positions[v];
-                            *mean_edge = ring
-                                .iter()
-                                .map(|&j| self.positions[j as usize].distance(p))
-                                .sum::<f64>()
-                                / ring.len() as f64;
-                        }
                     }
                 });
             metric

@@ -35,10 +35,17 @@ struct V3 {
 impl V3 {
     #[inline(always)]
     fn gather(lanes: &[Vec3; BATCH]) -> Self {
+        let l = lanes;
         Self {
-            x: f32x8::new(lanes.map(|v| v.x)),
-            y: f32x8::new(lanes.map(|v| v.y)),
-            z: f32x8::new(lanes.map(|v| v.z)),
+            x: f32x8::new([
+                l[0].x, l[1].x, l[2].x, l[3].x, l[4].x, l[5].x, l[6].x, l[7].x,
+            ]),
+            y: f32x8::new([
+                l[0].y, l[1].y, l[2].y, l[3].y, l[4].y, l[5].y, l[6].y, l[7].y,
+            ]),
+            z: f32x8::new([
+                l[0].z, l[1].z, l[2].z, l[3].z, l[4].z, l[5].z, l[6].z, l[7].z,
+            ]),
         }
     }
 
@@ -129,7 +136,7 @@ fn mixed_corner_areas(l2: [f32x8; 3], area: f32x8) -> [f32x8; 3] {
         l2[1] * (l2[2] + l2[0] - l2[1]),
         l2[2] * (l2[0] + l2[1] - l2[2]),
     ];
-    let obtuse = w.map(|w| w.cmp_le(zero));
+    let obtuse = [w[0].cmp_le(zero), w[1].cmp_le(zero), w[2].cmp_le(zero)];
     let half = area * f32x8::splat(0.5);
     let quarter = area * f32x8::splat(0.25);
     let s = half / (w[0] + w[1] + w[2]);
@@ -177,21 +184,38 @@ fn solve_fit(uu: f64x4, uv: f64x4, vv: f64x4, rhs: [f64x4; 3]) -> [f64x4; 3] {
 /// Eight lanes of f32 solved as two halves of four f64 lanes.
 #[inline(always)]
 fn solve_fit_f32(uu: f32x8, uv: f32x8, vv: f32x8, rhs: [f32x8; 3]) -> [f32x8; 3] {
-    let halves = |x: f32x8| {
+    #[inline(always)]
+    fn halves(x: f32x8) -> [f64x4; 2] {
         let x = x.to_array();
-        let wide = |h: usize| f64x4::new(std::array::from_fn(|i| f64::from(x[4 * h + i])));
-        [wide(0), wide(1)]
-    };
+        let x = |i: usize| f64::from(x[i]);
+        [
+            f64x4::new([x(0), x(1), x(2), x(3)]),
+            f64x4::new([x(4), x(5), x(6), x(7)]),
+        ]
+    }
+    #[inline(always)]
+    fn joined([lo, hi]: [f64x4; 2]) -> f32x8 {
+        let (lo, hi) = (lo.to_array(), hi.to_array());
+        f32x8::new([
+            lo[0] as f32,
+            lo[1] as f32,
+            lo[2] as f32,
+            lo[3] as f32,
+            hi[0] as f32,
+            hi[1] as f32,
+            hi[2] as f32,
+            hi[3] as f32,
+        ])
+    }
     let (uu, uv, vv) = (halves(uu), halves(uv), halves(vv));
-    let rhs = rhs.map(halves);
-    let solved: [[f64x4; 3]; 2] =
-        std::array::from_fn(|h| solve_fit(uu[h], uv[h], vv[h], [rhs[0][h], rhs[1][h], rhs[2][h]]));
-    std::array::from_fn(|k| {
-        let (lo, hi) = (solved[0][k].to_array(), solved[1][k].to_array());
-        f32x8::new(std::array::from_fn(|i| {
-            (if i < 4 { lo[i] } else { hi[i - 4] }) as f32
-        }))
-    })
+    let rhs = [halves(rhs[0]), halves(rhs[1]), halves(rhs[2])];
+    let lo = solve_fit(uu[0], uv[0], vv[0], [rhs[0][0], rhs[1][0], rhs[2][0]]);
+    let hi = solve_fit(uu[1], uv[1], vv[1], [rhs[0][1], rhs[1][1], rhs[2][1]]);
+    [
+        joined([lo[0], hi[0]]),
+        joined([lo[1], hi[1]]),
+        joined([lo[2], hi[2]]),
+    ]
 }
 
 impl SurfaceMesh {
@@ -213,8 +237,16 @@ impl SurfaceMesh {
         let mut normal_differences = [[Vec3::ZERO; BATCH]; 2];
         for l in 0..BATCH {
             let f = face(l);
-            let p = f.map(|i| self.positions[i as usize]);
-            let n = f.map(|i| normals[i as usize]);
+            let p = [
+                self.positions[f[0] as usize],
+                self.positions[f[1] as usize],
+                self.positions[f[2] as usize],
+            ];
+            let n = [
+                normals[f[0] as usize],
+                normals[f[1] as usize],
+                normals[f[2] as usize],
+            ];
             // Edge i runs between the two corners other than i.
             edges[0][l] = (p[2] - p[1]).as_vec3();
             edges[1][l] = (p[0] - p[2]).as_vec3();
@@ -283,7 +315,11 @@ impl SurfaceMesh {
             if !batch.iter().any(|f| owned.contains(&f[corner])) {
                 continue;
             }
-            let receiver = V3::gather(&std::array::from_fn(|l| normals[face(l)[corner] as usize]));
+            let mut receivers = [Vec3::ZERO; BATCH];
+            for (l, receiver) in receivers.iter_mut().enumerate() {
+                *receiver = normals[face(l)[corner] as usize];
+            }
+            let receiver = V3::gather(&receivers);
             // Read in the receiving vertex's plane (`Transport`): S − ½(m gᵀ + g mᵀ) with
             // g = S·receiver and m the face normal.
             let g = sym_mul(&tensor, receiver);
