@@ -29,9 +29,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::mesh::{
-    Metric, PARALLEL_MIN, SurfaceMesh, mixed_corner_areas, par_map, vertex_chunk_len,
-};
+use super::mesh::{Metric, PARALLEL_MIN, SurfaceMesh, par_map, vertex_chunk_len};
 
 mod batch;
 use batch::BATCH;
@@ -113,7 +111,7 @@ pub struct Curvature {
 /// `(t, b)`, with face normal `t × b`, and the mixed Voronoi areas of the face's corners
 /// (the fit's weights at each vertex). Stored in f32 (solved in f64): half the memory
 /// traffic, and f32 keeps far more precision than any fit has.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct FaceFit {
     t: Vec3,
     b: Vec3,
@@ -145,65 +143,24 @@ impl SurfaceMesh {
         }
     }
 
-    /// Least-squares second fundamental form of face `f` (Rusinkiewicz 2004, section 3): the
-    /// normal equations of `[u v 0; 0 u v]·[kuu kuv kvv]ᵀ = [dn·t, dn·b]` over the three
-    /// edges, solved exactly in f64. The frame is `t` along edge 0, so that edge has
-    /// `(u, v) = (|e0|, 0)`; edges and normal differences each sum to zero around the face,
-    /// which gives the third of each for free.
-    #[inline(always)]
-    fn face_fit(&self, f: &[u32; 3], normals: &[Vec3]) -> FaceFit {
-        let p = f.map(|i| self.positions[i as usize]);
-        let nv = f.map(|i| normals[i as usize].as_dvec3());
-        // Edge i runs between the two corners other than i.
-        let (e0, e1) = (p[2] - p[1], p[0] - p[2]);
-        let len0_sq = e0.length_squared();
-        let len0 = len0_sq.sqrt();
-        let cross = e0.cross(e1);
-        let cross_len = cross.length();
-        let corner_areas = mixed_corner_areas(
-            [len0_sq, e1.length_squared(), (e0 + e1).length_squared()],
-            0.5 * cross_len,
-        )
-        .map(|a| a as f32);
-        if len0 == 0.0 || cross_len == 0.0 || !(len0 * cross_len).is_finite() {
-            return FaceFit {
-                t: Vec3::ZERO,
-                b: Vec3::ZERO,
-                k: [0.0; 3],
-                corner_areas,
-            };
-        }
-        let t = e0 / len0;
-        let n = cross / cross_len;
-        let b = n.cross(t);
-        let (u0, u1, v1) = (len0, e1.dot(t), e1.dot(b));
-        let (u2, v2) = (-u0 - u1, -v1);
-        let (dn0, dn1) = (nv[2] - nv[1], nv[0] - nv[2]);
-        let (dnu0, dnv0, dnu1, dnv1) = (dn0.dot(t), dn0.dot(b), dn1.dot(t), dn1.dot(b));
-        let (dnu2, dnv2) = (-dnu0 - dnu1, -dnv0 - dnv1);
-        let uu = u0 * u0 + u1 * u1 + u2 * u2;
-        let uv = u1 * v1 + u2 * v2;
-        let vv = v1 * v1 + v2 * v2;
-        let rhs = [
-            u0 * dnu0 + u1 * dnu1 + u2 * dnu2,
-            v1 * dnu1 + v2 * dnu2 + u0 * dnv0 + u1 * dnv1 + u2 * dnv2,
-            v1 * dnv1 + v2 * dnv2,
-        ];
-        FaceFit {
-            t: t.as_vec3(),
-            b: b.as_vec3(),
-            k: solve_fit(uu, uv, vv, rhs).map(|x| x as f32),
-            corner_areas,
-        }
-    }
-
+    /// Every face's fit ([`SurfaceMesh::fit_faces`]), in face order.
     fn face_fits(&self) -> Vec<FaceFit> {
         let normals = &self.metric().normals;
-        self.faces
-            .par_iter()
-            .with_min_len(PARALLEL_MIN)
-            .map(|f| self.face_fit(f, normals))
-            .collect()
+        let mut fits = vec![FaceFit::default(); self.faces.len()];
+        fits.par_chunks_mut(BATCH)
+            .zip(self.faces.par_chunks(BATCH))
+            .with_min_len(PARALLEL_MIN / BATCH)
+            .for_each(|(out, faces)| {
+                let mut batch = [&faces[0]; BATCH];
+                for (slot, face) in batch.iter_mut().zip(faces) {
+                    *slot = face;
+                }
+                let fitted = self.fit_faces(&batch[..faces.len()], normals);
+                for (l, fit) in out.iter_mut().enumerate() {
+                    *fit = fitted.lane(l);
+                }
+            });
+        fits
     }
 
     /// Raw Rusinkiewicz 2004 per-vertex tensors, each in the frame
@@ -641,30 +598,6 @@ fn rotate_into_plane(u: DVec3, v: DVec3, from: DVec3, to: DVec3) -> (DVec3, DVec
     // component along `to` needs removing, along the bisector of the two normals.
     let bisector = (from + to) / (1.0 + cos);
     (u - bisector * u.dot(to), v - bisector * v.dot(to))
-}
-
-/// Solves the fit's normal equations `[[uu, uv, 0], [uv, uu + vv, uv], [0, uv, vv]]·k = rhs`
-/// exactly in f64 by the adjugate (one division), falling back to zero curvature when the
-/// system is singular (a degenerate face).
-#[inline]
-fn solve_fit(uu: f64, uv: f64, vv: f64, rhs: [f64; 3]) -> [f64; 3] {
-    let (a, b, c, d, e) = (uu, uv, uu + vv, uv, vv);
-    let cofactor00 = c * e - d * d;
-    let det = a * cofactor00 - b * b * e;
-    let scale = a.max(c).max(e);
-    // Also catches NaN: a face whose normals are undefined contributes nothing.
-    let well_conditioned = det.abs() > 1e-14 * scale * scale * scale;
-    if !well_conditioned {
-        return [0.0; 3];
-    }
-    let inverse = 1.0 / det;
-    // The adjugate of the symmetric matrix [[a, b, 0], [b, c, d], [0, d, e]].
-    let (adj01, adj02, adj11, adj12, adj22) = (-b * e, b * d, a * e, -a * d, a * c - b * b);
-    [
-        (cofactor00 * rhs[0] + adj01 * rhs[1] + adj02 * rhs[2]) * inverse,
-        (adj01 * rhs[0] + adj11 * rhs[1] + adj12 * rhs[2]) * inverse,
-        (adj02 * rhs[0] + adj12 * rhs[1] + adj22 * rhs[2]) * inverse,
-    ]
 }
 
 /// Symmetric 3×3 tensor in world coordinates, components `xx xy xz yy yz zz`, then two

@@ -1,24 +1,22 @@
-//! The default estimator's face stage, eight faces at a time.
+//! The Rusinkiewicz face fit, eight faces at a time, and the default estimator's face stage.
 //!
-//! The scalar fit (`SurfaceMesh::face_fit`, which the raw Rusinkiewicz estimator uses) is
-//! about 250 dependent f64 operations per face; as the default estimator's face stage it was
-//! 40 % of its time. Here lane `l` of every vector holds face `l` of a batch (structure of
-//! arrays), so each operation serves eight faces (two SSE instructions, or one where the
-//! build enables AVX). The arithmetic is that of `face_fit`, the embedding of its tensor,
-//! the [`Transport`](super::Transport) correction and
-//! [`mixed_corner_areas`](crate::geometry::mesh::mixed_corner_areas), with one change of
-//! precision: edges are differenced in f64 (so a small face far from the origin keeps its
-//! shape) and the system is set up in f32, whose entries are sums of products without
-//! cancellation, accurate to 1e-7, while its right-hand side is already limited by the f32
-//! normals' differences. The solve, where a sliver's conditioning amplifies rounding, stays
-//! in f64. Every accuracy figure matches the scalar path to the digits the tests print.
+//! One face at a time the fit is about 250 dependent f64 operations; as the default
+//! estimator's face stage it was 40 % of its time. Here lane `l` of every vector holds face
+//! `l` of a batch (structure of arrays), so each operation serves eight faces (two SSE
+//! instructions, or one where the build enables AVX). Precision: edges are differenced in f64
+//! (so a small face far from the origin keeps its shape) and the system is set up in f32,
+//! whose entries are sums of products without cancellation, accurate to 1e-7, while its
+//! right-hand side is already limited by the f32 normals' differences. The solve, where a
+//! sliver's conditioning amplifies rounding, is exact in f64 (trimesh2 2.13 takes a shortcut
+//! there that costs 8–26 % mean-curvature error on tori and ellipsoids). Every accuracy
+//! figure matched the all-f64 scalar fit this replaced to the digits the tests print.
 
 use std::ops::{Add, Mul, Range, Sub};
 
 use glam::Vec3;
 use wide::{CmpGt, CmpLe, f32x8, f64x4};
 
-use super::Sym;
+use super::{FaceFit, Sym};
 use crate::geometry::mesh::SurfaceMesh;
 
 /// Faces per batch: the lanes of an `f32x8`.
@@ -151,7 +149,9 @@ fn mixed_corner_areas(l2: [f32x8; 3], area: f32x8) -> [f32x8; 3] {
     ]
 }
 
-/// [`super::solve_fit`] on four systems at once.
+/// Solves four fits' normal equations `[[uu, uv, 0], [uv, uu + vv, uv], [0, uv, vv]]·k = rhs`
+/// exactly in f64 by the adjugate (one division), giving zero curvature where the system is
+/// singular (a degenerate face).
 #[inline(always)]
 fn solve_fit(uu: f64x4, uv: f64x4, vv: f64x4, rhs: [f64x4; 3]) -> [f64x4; 3] {
     let (a, b, c, d, e) = (uu, uv, uu + vv, uv, vv);
@@ -218,20 +218,48 @@ fn solve_fit_f32(uu: f32x8, uv: f32x8, vv: f32x8, rhs: [f32x8; 3]) -> [f32x8; 3]
     ]
 }
 
-impl SurfaceMesh {
-    /// Fits the faces of `batch` (one to [`BATCH`]) and adds, at each of their corners in
-    /// `owned`, the face's tensor transported into the corner's plane and weighted by its
-    /// mixed area, to `out[corner − owned.start]`.
+/// Eight faces' fits (Rusinkiewicz 2004, section 3), lane by lane: the frame `(t, b)` with
+/// face normal `n`, the second fundamental form `k = [kuu, kuv, kvv]` in that frame, and the
+/// corners' mixed Voronoi areas. A degenerate face has zero `t`, `b`, `n` and `k` (its areas
+/// still count in its vertices').
+pub(super) struct FaceFits {
+    t: V3,
+    b: V3,
+    n: V3,
+    k: [f32x8; 3],
+    corner_areas: [f32x8; 3],
+}
+
+impl FaceFits {
+    /// Lane `l` as a [`FaceFit`].
     #[inline(always)]
-    pub(super) fn accumulate_face_batch(
-        &self,
-        batch: &[&[u32; 3]],
-        normals: &[Vec3],
-        owned: &Range<u32>,
-        out: &mut [Sym],
-    ) {
+    pub(super) fn lane(&self, l: usize) -> FaceFit {
+        let v = |x: &V3| Vec3::new(x.x.to_array()[l], x.y.to_array()[l], x.z.to_array()[l]);
+        FaceFit {
+            t: v(&self.t),
+            b: v(&self.b),
+            k: [
+                self.k[0].to_array()[l],
+                self.k[1].to_array()[l],
+                self.k[2].to_array()[l],
+            ],
+            corner_areas: [
+                self.corner_areas[0].to_array()[l],
+                self.corner_areas[1].to_array()[l],
+                self.corner_areas[2].to_array()[l],
+            ],
+        }
+    }
+}
+
+impl SurfaceMesh {
+    /// Fits the faces of `batch` (one to [`BATCH`]; unused lanes repeat the first face): the
+    /// normal equations of `[u v 0; 0 u v]·[kuu kuv kvv]ᵀ = [dn·t, dn·b]` over the three
+    /// edges, with `t` along edge 0 so that edge has `(u, v) = (|e0|, 0)`; edges and normal
+    /// differences each sum to zero around the face, which gives the third of each for free.
+    #[inline(always)]
+    pub(super) fn fit_faces(&self, batch: &[&[u32; 3]], normals: &[Vec3]) -> FaceFits {
         debug_assert!(!batch.is_empty() && batch.len() <= BATCH);
-        // Unused lanes repeat the first face; they are computed and never added.
         let face = |l: usize| batch.get(l).copied().unwrap_or(batch[0]);
         let mut edges = [[Vec3::ZERO; BATCH]; 2];
         let mut normal_differences = [[Vec3::ZERO; BATCH]; 2];
@@ -292,11 +320,34 @@ impl SurfaceMesh {
             y: zero,
             z: zero,
         };
-        let (t, b, n) = (
-            V3::select(valid, t, none),
-            V3::select(valid, b, none),
-            V3::select(valid, n, none),
-        );
+        FaceFits {
+            t: V3::select(valid, t, none),
+            b: V3::select(valid, b, none),
+            n: V3::select(valid, n, none),
+            k: [kuu, kuv, kvv],
+            corner_areas,
+        }
+    }
+
+    /// Fits the faces of `batch` (one to [`BATCH`]) and adds, at each of their corners in
+    /// `owned`, the face's tensor transported into the corner's plane and weighted by its
+    /// mixed area, to `out[corner − owned.start]`.
+    #[inline(always)]
+    pub(super) fn accumulate_face_batch(
+        &self,
+        batch: &[&[u32; 3]],
+        normals: &[Vec3],
+        owned: &Range<u32>,
+        out: &mut [Sym],
+    ) {
+        let face = |l: usize| batch.get(l).copied().unwrap_or(batch[0]);
+        let FaceFits {
+            t,
+            b,
+            n,
+            k: [kuu, kuv, kvv],
+            corner_areas,
+        } = self.fit_faces(batch, normals);
 
         // The face's world tensor kuu·t tᵀ + kuv·(t bᵀ + b tᵀ) + kvv·b bᵀ, as t pᵀ + b qᵀ.
         let p = t * kuu + b * kuv;
@@ -310,7 +361,7 @@ impl SurfaceMesh {
             t.z * p.z + b.z * q.z,
         ];
 
-        let half = f32x8::splat(0.5);
+        let (zero, half) = (f32x8::ZERO, f32x8::splat(0.5));
         for (corner, area) in corner_areas.iter().enumerate() {
             if !batch.iter().any(|f| owned.contains(&f[corner])) {
                 continue;
