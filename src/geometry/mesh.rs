@@ -396,11 +396,13 @@ impl SurfaceMesh {
 
 /// Vertex chunk length for face-major accumulation ([`SurfaceMesh::faces_touching`]): a
 /// few chunks per thread for balance, none so small that the faces two chunks share (and
-/// both process) add up.
+/// both process) add up, and one chunk on one thread, where no face is done twice whatever
+/// the vertex order.
 pub(crate) fn vertex_chunk_len(vertex_count: usize) -> usize {
-    vertex_count
-        .div_ceil(4 * rayon::current_num_threads())
-        .max(4 * PARALLEL_MIN)
+    match rayon::current_num_threads() {
+        1 => vertex_count.max(1),
+        threads => vertex_count.div_ceil(4 * threads).max(4 * PARALLEL_MIN),
+    }
 }
 
 /// Maps `0..n` through `f`, in parallel when it pays.
