@@ -155,10 +155,8 @@ impl SurfaceMesh {
                 for (slot, face) in batch.iter_mut().zip(faces) {
                     *slot = face;
                 }
-                let fitted = self.fit_faces(&batch[..faces.len()], normals);
-                for (l, fit) in out.iter_mut().enumerate() {
-                    *fit = fitted.lane(l);
-                }
+                let fitted = self.fit_faces(&batch[..faces.len()], normals).lanes();
+                out.copy_from_slice(&fitted[..out.len()]);
             });
         fits
     }

@@ -231,24 +231,23 @@ pub(super) struct FaceFits {
 }
 
 impl FaceFits {
-    /// Lane `l` as a [`FaceFit`].
+    /// Lane by lane as [`FaceFit`]s (each vector converted once).
     #[inline(always)]
-    pub(super) fn lane(&self, l: usize) -> FaceFit {
-        let v = |x: &V3| Vec3::new(x.x.to_array()[l], x.y.to_array()[l], x.z.to_array()[l]);
-        FaceFit {
-            t: v(&self.t),
-            b: v(&self.b),
-            k: [
-                self.k[0].to_array()[l],
-                self.k[1].to_array()[l],
-                self.k[2].to_array()[l],
-            ],
-            corner_areas: [
-                self.corner_areas[0].to_array()[l],
-                self.corner_areas[1].to_array()[l],
-                self.corner_areas[2].to_array()[l],
-            ],
+    pub(super) fn lanes(&self) -> [FaceFit; BATCH] {
+        let [tx, ty, tz] = [self.t.x, self.t.y, self.t.z].map(f32x8::to_array);
+        let [bx, by, bz] = [self.b.x, self.b.y, self.b.z].map(f32x8::to_array);
+        let k = self.k.map(f32x8::to_array);
+        let areas = self.corner_areas.map(f32x8::to_array);
+        let mut fits = [FaceFit::default(); BATCH];
+        for (l, fit) in fits.iter_mut().enumerate() {
+            *fit = FaceFit {
+                t: Vec3::new(tx[l], ty[l], tz[l]),
+                b: Vec3::new(bx[l], by[l], bz[l]),
+                k: [k[0][l], k[1][l], k[2][l]],
+                corner_areas: [areas[0][l], areas[1][l], areas[2][l]],
+            };
         }
+        fits
     }
 }
 
