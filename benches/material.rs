@@ -18,7 +18,8 @@ use bevy::{
         view::Msaa,
     },
 };
-use bevy_xtoon::{material::XToonMaterial, render_capture::HeadlessRenderer};
+use bevy_xtoon::material::XToonMaterial;
+use xtoon_dev::render_capture::HeadlessRenderer;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 /// Objects per scene (override with `XTOON_BENCH_OBJECTS`).

@@ -14,7 +14,7 @@
 use bevy::prelude::*;
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::prelude::*;
-use bevy_xtoon::showcase::{CameraStart, ExampleArgs, mesh_from_triangles, run_example, spawn_sun};
+use xtoon_dev::showcase::{CameraStart, ExampleArgs, mesh_from_triangles, run_example, spawn_sun};
 
 fn main() {
     let args = ExampleArgs::from_env();

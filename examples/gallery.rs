@@ -7,16 +7,14 @@
 //! ```
 //!
 //! Keys: G toggles between the grid of all styles and one style on all three shapes;
-//! ←/→ (or 1–9, 0) pick the style in single mode; V cycles the tone-volume filter between
-//! the preset's own and hard nearest-neighbour bands; D cycles the debug view
-//! (off → curvature → saliency).
+//! ←/→ (or 1–9, 0) pick the style in single mode; D cycles the debug view
+//! (off → curvature → saliency). The styles are those of the app's `StyleRegistry`, so a
+//! style an app registers shows up here too.
 
 use bevy::prelude::*;
 use bevy_xtoon::geometry::shapes;
-use bevy_xtoon::showcase::{
-    CameraStart, ExampleArgs, StyleName, mesh_from_triangles, run_example, spawn_sun,
-};
-use bevy_xtoon::style::{DebugQuantity, GeometryDebugView};
+use bevy_xtoon::style::{DebugQuantity, GeometryDebugView, StylePreset, StyleRegistry};
+use xtoon_dev::showcase::{CameraStart, ExampleArgs, mesh_from_triangles, run_example, spawn_sun};
 
 const HELP: &str = "G: grid of all styles / one style on three shapes\n\
                     <- -> or 1-9, 0: style (single mode)\n\
@@ -64,9 +62,21 @@ fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>, mut gallery: 
     gallery.dirty = true;
 }
 
-#[cfg(feature = "viewer")]
-fn keys(keyboard: Res<ButtonInput<KeyCode>>, mut gallery: ResMut<Gallery>) {
-    let count = StyleName::ALL.len() - 2; // the two debug views have their own key
+/// The registered presets except the debug views, which have their own key.
+fn shown_presets(registry: &StyleRegistry) -> Vec<&StylePreset> {
+    registry
+        .presets()
+        .iter()
+        .filter(|p| p.style() != "GeometryDebugView")
+        .collect()
+}
+
+fn keys(
+    keyboard: Res<ButtonInput<KeyCode>>,
+    registry: Res<StyleRegistry>,
+    mut gallery: ResMut<Gallery>,
+) {
+    let count = shown_presets(&registry).len().max(1);
     let digits = [
         KeyCode::Digit1,
         KeyCode::Digit2,
@@ -108,13 +118,11 @@ fn keys(keyboard: Res<ButtonInput<KeyCode>>, mut gallery: ResMut<Gallery>) {
     }
 }
 
-#[cfg(not(feature = "viewer"))]
-fn keys() {}
-
 /// Respawns the exhibits when the selection changed.
 fn apply(
     mut commands: Commands,
     mut gallery: ResMut<Gallery>,
+    registry: Res<StyleRegistry>,
     shapes: Option<Res<Shapes>>,
     exhibits: Query<Entity, With<Exhibit>>,
 ) {
@@ -128,7 +136,8 @@ fn apply(
     }
     // Each shape scaled to about the same size.
     const SCALES: [f32; 3] = [0.85, 0.5, 0.6];
-    let place = |commands: &mut Commands, shape: usize, at: Vec3, style: StyleName| {
+    let presets = shown_presets(&registry);
+    let place = |commands: &mut Commands, shape: usize, at: Vec3, style: &StylePreset| {
         let transform = Transform::from_translation(at).with_scale(Vec3::splat(SCALES[shape]));
         let mut entity = commands.spawn((Mesh3d(shapes.0[shape].clone()), transform, Exhibit));
         match gallery.debug {
@@ -139,7 +148,9 @@ fn apply(
         }
     };
     if gallery.single {
-        let style = StyleName::ALL[gallery.style];
+        let Some(style) = presets.get(gallery.style).copied() else {
+            return;
+        };
         for shape in 0..3 {
             place(
                 &mut commands,
@@ -149,11 +160,11 @@ fn apply(
             );
         }
     } else {
-        // 4 × 3 grid: every style, the shapes in turn.
-        for (i, style) in StyleName::ALL.iter().enumerate() {
+        // Rows of four: every style, the shapes in turn.
+        for (i, style) in presets.iter().enumerate() {
             let (col, row) = ((i % 4) as f32, (i / 4) as f32);
             let at = Vec3::new(2.2 * col - 3.3, 2.2 - 2.2 * row, 0.0);
-            place(&mut commands, i % 3, at, *style);
+            place(&mut commands, i % 3, at, style);
         }
     }
 }

@@ -10,9 +10,9 @@
 
 use bevy::prelude::*;
 use bevy_xtoon::geometry::shapes;
-use bevy_xtoon::showcase::{
-    CameraStart, ExampleArgs, StyleName, load_mesh_file, mesh_from_triangles, run_example,
-    spawn_sun,
+use bevy_xtoon::style::StyleRegistry;
+use xtoon_dev::showcase::{
+    CameraStart, ExampleArgs, load_mesh_file, mesh_from_triangles, run_example, spawn_sun,
 };
 
 #[derive(Resource)]
@@ -51,15 +51,25 @@ fn main() {
     });
 }
 
-fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>, viewer: Res<Viewer>) {
+fn setup(
+    mut commands: Commands,
+    mut meshes: ResMut<Assets<Mesh>>,
+    viewer: Res<Viewer>,
+    registry: Res<StyleRegistry>,
+) {
     let mut entity = commands.spawn((Mesh3d(meshes.add(viewer.mesh.clone())), Shown));
-    StyleName::ALL[viewer.style].insert(&mut entity, None);
+    if let Some(preset) = registry.presets().get(viewer.style) {
+        preset.insert(&mut entity, None);
+    }
     spawn_sun(&mut commands);
 }
 
-#[cfg(feature = "viewer")]
-fn keys(keyboard: Res<ButtonInput<KeyCode>>, mut viewer: ResMut<Viewer>) {
-    let count = StyleName::ALL.len();
+fn keys(
+    keyboard: Res<ButtonInput<KeyCode>>,
+    registry: Res<StyleRegistry>,
+    mut viewer: ResMut<Viewer>,
+) {
+    let count = registry.presets().len().max(1);
     if keyboard.just_pressed(KeyCode::ArrowRight) {
         viewer.style = (viewer.style + 1) % count;
     }
@@ -71,18 +81,16 @@ fn keys(keyboard: Res<ButtonInput<KeyCode>>, mut viewer: ResMut<Viewer>) {
     }
 }
 
-#[cfg(not(feature = "viewer"))]
-fn keys() {}
-
 fn cycle(
     mut commands: Commands,
     time: Res<Time>,
+    registry: Res<StyleRegistry>,
     mut viewer: ResMut<Viewer>,
     shown: Query<Entity, With<Shown>>,
     mut last: Local<Option<usize>>,
 ) {
     if viewer.cycling && viewer.timer.tick(time.delta()).just_finished() {
-        viewer.style = (viewer.style + 1) % StyleName::ALL.len();
+        viewer.style = (viewer.style + 1) % registry.presets().len().max(1);
     }
     if *last == Some(viewer.style) {
         return;
@@ -92,10 +100,13 @@ fn cycle(
     if first {
         return; // setup inserted the first style
     }
+    let Some(preset) = registry.presets().get(viewer.style) else {
+        return;
+    };
     for entity in &shown {
         let mut entity = commands.entity(entity);
-        StyleName::remove_all(&mut entity);
-        StyleName::ALL[viewer.style].insert(&mut entity, None);
+        registry.remove_all(&mut entity);
+        preset.insert(&mut entity, None);
     }
-    info!("style: {}", StyleName::ALL[viewer.style].name());
+    info!("style: {}", preset.name());
 }

@@ -118,37 +118,25 @@ pub(crate) fn lower_thread_priority() {
     let _ = set_policy(SCHED_IDLE);
 }
 
-const SCHED_IDLE: i32 = 5;
-
-#[cfg(target_os = "linux")]
-mod sys {
-    #[repr(C)]
-    pub struct SchedParam {
-        pub sched_priority: i32,
-    }
-    unsafe extern "C" {
-        pub fn sched_setscheduler(pid: i32, policy: i32, param: *const SchedParam) -> i32;
-        #[cfg(test)]
-        pub fn sched_getscheduler(pid: i32) -> i32;
-    }
-}
-
 /// Sets the calling thread's policy (static priority 0); whether it took effect. A failure
 /// (e.g. a sandbox forbidding it) leaves the policy as it was, which is harmless.
-fn set_policy(policy: i32) -> bool {
-    #[cfg(target_os = "linux")]
-    {
-        let param = sys::SchedParam { sched_priority: 0 };
-        // SAFETY: `param` outlives the call, which only reads it; pid 0 names the calling
-        // thread.
-        unsafe { sys::sched_setscheduler(0, policy, &param) == 0 }
-    }
-    #[cfg(not(target_os = "linux"))]
-    {
-        let _ = policy;
-        false
-    }
+#[cfg(target_os = "linux")]
+fn set_policy(policy: libc::c_int) -> bool {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` outlives the call, which only reads it; pid 0 names the calling
+    // thread.
+    unsafe { libc::sched_setscheduler(0, policy, &param) == 0 }
 }
+
+#[cfg(not(target_os = "linux"))]
+fn set_policy(_policy: i32) -> bool {
+    false
+}
+
+#[cfg(target_os = "linux")]
+const SCHED_IDLE: libc::c_int = libc::SCHED_IDLE;
+#[cfg(not(target_os = "linux"))]
+const SCHED_IDLE: i32 = 0;
 
 #[cfg(test)]
 mod tests {
@@ -160,7 +148,7 @@ mod tests {
         let policy = std::thread::spawn(|| {
             lower_thread_priority();
             // SAFETY: takes and returns plain integers; pid 0 names the calling thread.
-            unsafe { sys::sched_getscheduler(0) }
+            unsafe { libc::sched_getscheduler(0) }
         })
         .join()
         .unwrap();
@@ -193,7 +181,7 @@ mod tests {
     #[test]
     fn the_worker_runs_in_the_idle_class() {
         // SAFETY: takes and returns plain integers; pid 0 names the calling thread.
-        let job = BackgroundJob::spawn(|| unsafe { sys::sched_getscheduler(0) });
+        let job = BackgroundJob::spawn(|| unsafe { libc::sched_getscheduler(0) });
         assert!(matches!(wait(&job), JobPoll::Done(SCHED_IDLE)));
     }
 }

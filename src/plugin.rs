@@ -38,17 +38,15 @@ use bevy::prelude::*;
 use bevy::shader::Shader;
 
 use crate::analysis::{
-    AnalysisSettings, AnalysisStats, GeometryNeeds, MeshAnalysisMessage, MeshAnalysisRegistry,
+    AnalysisSettings, AnalysisStats, MeshAnalysisMessage, MeshAnalysisRegistry,
     RequestMeshAnalysis, run_analysis,
 };
-use crate::bake::has_xtoon_attributes;
 use crate::geometry::{CurvatureMethod, CurvatureNormalization, SaliencyMode, SaliencyOptions};
+use crate::gltf::has_xtoon_attributes;
 use crate::material::{XToonMaterial, XToonMaterialPlugin};
 use crate::style::{
-    CurvatureSilhouette, DebugQuantity, DepthScale, GeometryDebugView, GradationTone, OutFocusing,
-    PlainToon, SaliencyHighlight, ScreenTone, StyleMaterials, TonePattern, ToneVolumeLibrary,
-    XToonBacklight, XToonDepth, XToonHighlight, finish_tone_volumes, sync_styles,
-    tone_volumes_building,
+    DebugQuantity, DepthScale, StyleMaterials, StyleRegistry, TonePattern, ToneVolumeLibrary,
+    finish_tone_volumes, register_builtin_styles, sync_styles, tone_volumes_building,
 };
 use crate::volume::ToneVolumePlugin;
 
@@ -56,7 +54,8 @@ use crate::volume::ToneVolumePlugin;
 /// mesh and material changes they make reach the render world in the same frame).
 #[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum XToonSystems {
-    /// Style components → materials and analysis registrations.
+    /// Style components → materials and analysis registrations (every registered style's
+    /// collector, then the resolution over the hierarchy).
     Styles,
     /// Mesh snapshots, analysis tasks and attribute inserts.
     Analysis,
@@ -145,7 +144,7 @@ impl Plugin for XToonPlugin {
         {
             warn!(
                 "bevy_xtoon: GltfPlugin does not know the _CURVATURE/_SALIENCY attributes, so \
-                 baked files are analysed again; use DefaultPlugins.set(bevy_xtoon::bake::xtoon_gltf_plugin())"
+                 baked files are analyzed again; use DefaultPlugins.set(bevy_xtoon::gltf::xtoon_gltf_plugin())"
             );
         }
 
@@ -154,21 +153,11 @@ impl Plugin for XToonPlugin {
             .init_resource::<AnalysisStats>()
             .init_resource::<StyleMaterials>()
             .init_resource::<ToneVolumeLibrary>()
+            .init_resource::<StyleRegistry>()
             .add_message::<MeshAnalysisMessage>()
             .add_message::<RequestMeshAnalysis>()
-            .register_type::<GeometryNeeds>()
-            .register_type::<SaliencyHighlight>()
-            .register_type::<CurvatureSilhouette>()
-            .register_type::<ScreenTone>()
             .register_type::<TonePattern>()
-            .register_type::<GradationTone>()
-            .register_type::<OutFocusing>()
-            .register_type::<PlainToon>()
-            .register_type::<XToonDepth>()
             .register_type::<DepthScale>()
-            .register_type::<XToonBacklight>()
-            .register_type::<XToonHighlight>()
-            .register_type::<GeometryDebugView>()
             .register_type::<DebugQuantity>()
             .configure_sets(
                 PostUpdate,
@@ -187,6 +176,7 @@ impl Plugin for XToonPlugin {
                     run_analysis.in_set(XToonSystems::Analysis),
                 ),
             );
+        register_builtin_styles(app);
         let world = app.world_mut();
         let settings = world.resource::<AnalysisSettings>().clone();
         if let Err(error) = world

@@ -3,12 +3,12 @@
 pub use crate::analysis::{
     AnalysisSettings, AnalysisStats, GeometryNeeds, MeshAnalysisMessage, RequestMeshAnalysis,
 };
-pub use crate::bake::{GltfXToonAttributes, xtoon_gltf_plugin};
+pub use crate::gltf::{GltfXToonAttributes, xtoon_gltf_plugin};
 pub use crate::material::{XToonMaterial, XToonMaterialPlugin};
 pub use crate::plugin::{XToonPlugin, XToonSystems};
 pub use crate::style::{
     CurvatureSilhouette, DebugQuantity, DepthScale, GeometryDebugView, GradationTone, OutFocusing,
     PlainToon, SaliencyHighlight, ScreenTone, TonePattern, XToonBacklight, XToonDepth,
-    XToonHighlight, XToonStyle,
+    XToonHighlight, XToonStyle, XToonStyleAppExt,
 };
 pub use crate::volume::Preset;

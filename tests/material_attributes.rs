@@ -183,7 +183,7 @@ fn missing_attributes_use_the_fallback_and_arriving_ones_switch_over() {
 
         let curvature_band = (FALLBACK_CURVATURE * 8.0).floor().min(7.0) as usize;
         let saliency_band = (FALLBACK_SALIENCY * 8.0).floor().min(7.0) as usize;
-        let halves = |frame: &bevy_xtoon::render_capture::CapturedFrame| {
+        let halves = |frame: &xtoon_dev::render_capture::CapturedFrame| {
             let mut left = Vec::new();
             let mut right = Vec::new();
             for (index, pixel) in frame.pixels.iter().enumerate() {

@@ -15,8 +15,8 @@ use bevy::{
 };
 use bevy_xtoon::{
     material::{XToonMaterial, ZAxis},
-    render_capture::CapturedFrame,
 };
+use xtoon_dev::render_capture::CapturedFrame;
 use render::*;
 
 const SIZE: u32 = 96;
@@ -169,7 +169,7 @@ fn toon_ball_casts_a_shadow_on_a_standard_floor() {
 
 /// Renders the ball-and-floor scene with the given camera extras.
 fn render_with(
-    renderer: &mut bevy_xtoon::render_capture::HeadlessRenderer,
+    renderer: &mut xtoon_dev::render_capture::HeadlessRenderer,
     name: &str,
     configure: impl FnOnce(&mut EntityWorldMut),
 ) -> (CapturedFrame, Vec<Option<Prediction>>) {

@@ -57,21 +57,21 @@ fn material_for(preset: Preset, volume: Handle<Image>) -> XToonMaterial {
 /// The sRGB RGBA the target should hold for a lookup at `coords`; `None`
 /// where the volume changes too fast around `coords` for a fair comparison.
 fn expected_pixel(volume: &ToneVolume, coords: Vec3, blended: bool) -> Option<[u8; 4]> {
-    let centre = volume.sample(coords);
+    let center = volume.sample(coords);
     for axis in 0..3 {
         for offset in [-0.006, 0.006] {
             let mut shifted = coords;
             shifted[axis] += offset;
-            if (volume.sample(shifted) - centre).abs().max_element() > 0.04 {
+            if (volume.sample(shifted) - center).abs().max_element() > 0.04 {
                 return None;
             }
         }
     }
     let (rgb, alpha) = if blended {
         // Alpha blending over transparent black leaves rgb · a and a.
-        (centre.truncate() * centre.w, centre.w)
+        (center.truncate() * center.w, center.w)
     } else {
-        (centre.truncate(), 1.0)
+        (center.truncate(), 1.0)
     };
     Some([
         linear_to_srgb(rgb.x),

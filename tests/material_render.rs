@@ -8,7 +8,7 @@ use bevy_xtoon::material::{
     AxisRemap, DepthRange, LightCombine, XToonMaterial, YAxis, ZAxis,
     cpu_mirror::{LightSample, point_attenuation},
 };
-use bevy_xtoon::render_capture::{CapturedFrame, HeadlessRenderer};
+use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer};
 use render::*;
 
 const SIZE: u32 = 96;
@@ -86,7 +86,7 @@ fn ramp_volume() -> Image {
 }
 
 fn lit_and_unlit_brightness(
-    frame: &bevy_xtoon::render_capture::CapturedFrame,
+    frame: &xtoon_dev::render_capture::CapturedFrame,
     predictions: &[Option<Prediction>],
     to_light: &dyn Fn(Vec3) -> Vec3,
 ) -> (f32, f32) {
@@ -274,10 +274,10 @@ fn no_light_falls_back_to_a_headlight() {
             1500,
             0.97,
         );
-        let centre = frame.pixel(SIZE / 2, SIZE / 2).expect("centre pixel");
+        let center = frame.pixel(SIZE / 2, SIZE / 2).expect("centre pixel");
         assert!(
-            brightness(centre) > 200.0,
-            "centre {centre:?} should face the headlight"
+            brightness(center) > 200.0,
+            "centre {center:?} should face the headlight"
         );
     });
 }
@@ -321,10 +321,10 @@ fn silhouette_band_appears_at_grazing_angles_and_widens_with_the_volume() {
                 .iter()
                 .filter(|p| p[3] > 0 && brightness(**p) < 60.0)
                 .count();
-            let centre = frame.pixel(SIZE / 2, SIZE / 2).expect("centre pixel");
+            let center = frame.pixel(SIZE / 2, SIZE / 2).expect("centre pixel");
             assert!(
-                brightness(centre) > 200.0,
-                "the centre faces the camera, got {centre:?}"
+                brightness(center) > 200.0,
+                "the centre faces the camera, got {center:?}"
             );
             let error = (drawn_ink as f32 - predicted_ink as f32).abs() / predicted_ink as f32;
             assert!(
@@ -698,7 +698,7 @@ fn out_focus_mesh_hides_its_own_far_parts() {
     let blue = [40, 70, 230, 255];
     for depth_write in [true, false] {
         let name = format!("out_focus_self_occlusion_{depth_write}");
-        let centre = with_renderer(&name.clone(), move |renderer| {
+        let center = with_renderer(&name.clone(), move |renderer| {
             let world = renderer.world_mut();
             let tones = volume([1, 2, 1], |_, y, _| if y == 0 { red } else { blue });
             let volume_handle = add_image(world, tones);
@@ -730,7 +730,7 @@ fn out_focus_mesh_hides_its_own_far_parts() {
                 pixel(SIZE / 2, SIZE / 2 + SIZE * 7 / 20),
             )
         });
-        let Some((centre, rim)) = centre else {
+        let Some((center, rim)) = center else {
             return;
         };
         // Hue alone: lighting scales both colours.
@@ -739,13 +739,13 @@ fn out_focus_mesh_hides_its_own_far_parts() {
         assert!(bluish(rim), "the far card's rim should show: {rim:?}");
         if depth_write {
             assert!(
-                reddish(centre),
-                "the near card should hide the far one: {centre:?}"
+                reddish(center),
+                "the near card should hide the far one: {center:?}"
             );
         } else {
             assert!(
-                bluish(centre),
-                "without depth writes the later far card wins: {centre:?}"
+                bluish(center),
+                "without depth writes the later far card wins: {center:?}"
             );
         }
     }

@@ -15,10 +15,8 @@ use bevy::{
     },
     shader::{ShaderCache, ShaderCacheError, ShaderCacheSource, ShaderDefVal, ValidateShader},
 };
-use bevy_xtoon::{
-    material::{XTOON_FUNCTIONS_WGSL, XToonMaterialPlugin},
-    render_capture::headless_plugins,
-};
+use bevy_xtoon::material::{XTOON_FUNCTIONS_WGSL, XToonMaterialPlugin};
+use xtoon_dev::render_capture::headless_plugins;
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 
 /// Drops `#define_import_path` and other preprocessor lines, which plain

@@ -14,6 +14,7 @@ use bevy_xtoon::analysis::{
 };
 use bevy_xtoon::geometry::{GeometryError, shapes};
 use bevy_xtoon::material::{ATTRIBUTE_CURVATURE, ATTRIBUTE_SALIENCY};
+use bevy_xtoon::quantity::Quantity;
 use bevy_xtoon::style::{CurvatureSilhouette, PlainToon, SaliencyHighlight};
 use plugin_support::*;
 
@@ -53,8 +54,8 @@ fn saliency_style_gets_attributes_matching_direct_analysis() {
     let saliency = scalar_attribute(&app, &handle, ATTRIBUTE_SALIENCY).expect("saliency inserted");
     let curvature =
         scalar_attribute(&app, &handle, ATTRIBUTE_CURVATURE).expect("curvature comes with it");
-    assert_eq!(Some(saliency.clone()), expected.saliency);
-    assert_eq!(Some(curvature), expected.curvature);
+    assert_eq!(Some(saliency.clone()), expected.get(Quantity::Saliency).map(<[f32]>::to_vec));
+    assert_eq!(Some(curvature), expected.get(Quantity::Curvature).map(<[f32]>::to_vec));
     assert_eq!(saliency.len(), torus.positions.len());
     assert!(saliency.iter().all(|s| (0.0..=1.0).contains(s)));
     let spread = saliency.iter().fold(0.0f32, |m, &s| m.max(s))
@@ -75,7 +76,7 @@ fn saliency_style_gets_attributes_matching_direct_analysis() {
         matches!(
             ready.as_slice(),
             [MeshAnalysisMessage::Ready {
-                computed: GeometryNeeds::BOTH,
+                computed: GeometryNeeds::ALL,
                 provided: GeometryNeeds::NONE,
                 ..
             }]
@@ -108,7 +109,7 @@ fn hundred_entities_sharing_a_mesh_make_one_task_and_own_writes_do_not_retrigger
         app.world()
             .resource::<MeshAnalysisRegistry>()
             .needs(handle.id()),
-        GeometryNeeds::BOTH
+        GeometryNeeds::ALL
     );
 }
 
@@ -157,7 +158,7 @@ fn adding_a_saliency_style_later_analyses_again_for_saliency() {
 }
 
 #[test]
-fn modified_mesh_is_analysed_again() {
+fn modified_mesh_is_analyzed_again() {
     let mut app = app();
     let handle = styled_torus(&mut app, CurvatureSilhouette::default());
     assert!(update_until(&mut app, |app| is_ready(app, handle.id())));
@@ -192,7 +193,7 @@ fn modified_mesh_is_analysed_again() {
         &AnalysisOptions::default(),
     )
     .expect("valid torus");
-    assert_eq!(Some(after.clone()), expected.curvature);
+    assert_eq!(Some(after.clone()), expected.get(Quantity::Curvature).map(<[f32]>::to_vec));
     let largest_change = before
         .iter()
         .zip(&after)
@@ -387,7 +388,7 @@ fn bad_meshes_fail_with_a_message_and_others_are_unaffected() {
 }
 
 #[test]
-fn mesh_without_indices_is_analysed_as_a_triangle_soup() {
+fn mesh_without_indices_is_analyzed_as_a_triangle_soup() {
     let mut app = app();
     let soup = shapes::torus(1.0, 0.4, 24, 12).to_soup();
     let mesh = Mesh::new(
@@ -413,7 +414,7 @@ fn mesh_without_indices_is_analysed_as_a_triangle_soup() {
         &AnalysisOptions::default(),
     )
     .expect("valid soup");
-    assert_eq!(Some(curvature), expected.curvature);
+    assert_eq!(Some(curvature), expected.get(Quantity::Curvature).map(<[f32]>::to_vec));
 }
 
 #[test]

@@ -11,13 +11,13 @@ use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::AnalysisStats;
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::material::XToonMaterial;
-use bevy_xtoon::render_capture::{CaptureError, HeadlessRenderer};
+use xtoon_dev::render_capture::{CaptureError, HeadlessRenderer};
 use bevy_xtoon::style::{DebugQuantity, GeometryDebugView, ToneVolumeLibrary};
 
 const SIZE: u32 = 96;
 
 #[test]
-fn debug_view_renders_the_analysed_curvature() {
+fn debug_view_renders_the_analyzed_curvature() {
     let mut renderer = match HeadlessRenderer::with_setup(|app| {
         app.add_plugins(XToonPlugin::default());
     }) {
@@ -140,6 +140,6 @@ fn debug_view_renders_the_analysed_curvature() {
         greenish > 50,
         "lower-curvature inner part ({greenish} of {covered})"
     );
-    let centre = frame.pixel(SIZE / 2, SIZE / 2).expect("pixel");
-    assert_eq!(centre[3], 0, "the hole shows the transparent clear colour");
+    let center = frame.pixel(SIZE / 2, SIZE / 2).expect("pixel");
+    assert_eq!(center[3], 0, "the hole shows the transparent clear colour");
 }

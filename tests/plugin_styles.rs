@@ -8,7 +8,7 @@ use bevy::prelude::*;
 use bevy::reflect::TypeRegistry;
 use bevy_xtoon::analysis::{GeometryNeeds, MeshAnalysisRegistry};
 use bevy_xtoon::geometry::shapes;
-use bevy_xtoon::material::{XToonMaterial, YAxis, ZAxis, codes};
+use bevy_xtoon::material::{XToonMaterial, XToonMaterialUniform, YAxis, ZAxis, codes};
 use bevy_xtoon::style::{
     AppliedStyle, CurvatureSilhouette, DebugQuantity, GeometryDebugView, GradationTone,
     OutFocusing, PlainToon, SaliencyHighlight, ScreenTone, StyleMaterials, TonePattern,
@@ -84,9 +84,24 @@ fn attaching_a_style_gives_the_entity_its_material_in_the_same_update() {
 #[test]
 fn every_style_maps_to_its_axes_and_preset() {
     let volume = Handle::<Image>::default();
+    /// What a style reports: its name, its material's uniform, its needs and its volume.
+    struct Facts {
+        name: &'static str,
+        uniform: XToonMaterialUniform,
+        needs: GeometryNeeds,
+        volume_source: VolumeSource,
+    }
+    fn facts<S: XToonStyle>(style: S, volume: &Handle<Image>) -> Facts {
+        Facts {
+            name: style.name(),
+            uniform: style.material(volume.clone()).uniform(),
+            needs: style.needs(),
+            volume_source: style.volume_source(),
+        }
+    }
     /// A style, its x, y and z axis codes, its preset (`None`: the spectrum) and needs.
     type Case = (
-        Box<dyn XToonStyle>,
+        Facts,
         u32,
         u32,
         u32,
@@ -95,7 +110,7 @@ fn every_style_maps_to_its_axes_and_preset() {
     );
     let cases: Vec<Case> = vec![
         (
-            Box::new(SaliencyHighlight::default()),
+            facts(SaliencyHighlight::default(), &volume),
             codes::X_N_DOT_L,
             codes::Y_HIGHLIGHT,
             codes::Z_SALIENCY_HIGHLIGHT,
@@ -103,7 +118,7 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::SALIENCY,
         ),
         (
-            Box::new(CurvatureSilhouette::default()),
+            facts(CurvatureSilhouette::default(), &volume),
             codes::X_N_DOT_L,
             codes::Y_N_DOT_V,
             codes::Z_CURVATURE_N_DOT_V,
@@ -111,10 +126,10 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::CURVATURE,
         ),
         (
-            Box::new(ScreenTone {
+            facts(ScreenTone {
                 pattern: TonePattern::CrossHatching,
                 ..default()
-            }),
+            }, &volume),
             codes::X_SCREEN_X,
             codes::Y_SCREEN_Y,
             codes::Z_TONE_LEVEL,
@@ -122,7 +137,7 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::NONE,
         ),
         (
-            Box::new(GradationTone::default()),
+            facts(GradationTone::default(), &volume),
             codes::X_SCREEN_X,
             codes::Y_SCREEN_Y,
             codes::Z_TONE_LEVEL,
@@ -130,7 +145,7 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::NONE,
         ),
         (
-            Box::new(OutFocusing::default()),
+            facts(OutFocusing::default(), &volume),
             codes::X_N_DOT_L,
             codes::Y_DEPTH_LINEAR,
             codes::Z_OUT_FOCUS,
@@ -138,7 +153,7 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::NONE,
         ),
         (
-            Box::new(PlainToon::default()),
+            facts(PlainToon::default(), &volume),
             codes::X_N_DOT_L,
             codes::Y_N_DOT_V,
             codes::Z_CONSTANT,
@@ -146,7 +161,7 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::NONE,
         ),
         (
-            Box::new(XToonDepth::default()),
+            facts(XToonDepth::default(), &volume),
             codes::X_N_DOT_L,
             codes::Y_DEPTH_LOG,
             codes::Z_CONSTANT,
@@ -154,7 +169,7 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::NONE,
         ),
         (
-            Box::new(XToonBacklight::default()),
+            facts(XToonBacklight::default(), &volume),
             codes::X_N_DOT_L,
             codes::Y_N_DOT_V,
             codes::Z_CONSTANT,
@@ -162,7 +177,7 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::NONE,
         ),
         (
-            Box::new(XToonHighlight::default()),
+            facts(XToonHighlight::default(), &volume),
             codes::X_N_DOT_L,
             codes::Y_HIGHLIGHT,
             codes::Z_CONSTANT,
@@ -170,7 +185,7 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::NONE,
         ),
         (
-            Box::new(GeometryDebugView::new(DebugQuantity::Saliency)),
+            facts(GeometryDebugView::new(DebugQuantity::Saliency), &volume),
             codes::X_N_DOT_L,
             codes::Y_N_DOT_V,
             codes::Z_SALIENCY,
@@ -179,18 +194,18 @@ fn every_style_maps_to_its_axes_and_preset() {
         ),
     ];
     for (style, x, y, z, preset, needs) in cases {
-        let uniform = style.material(volume.clone()).uniform();
+        let uniform = style.uniform;
         let axes = (
             uniform.x_axis.mode,
             uniform.y_axis.mode,
             uniform.z_axis.mode,
         );
-        assert_eq!(axes, (x, y, z), "{}", style.name());
-        assert_eq!(style.needs(), needs, "{}", style.name());
+        assert_eq!(axes, (x, y, z), "{}", style.name);
+        assert_eq!(style.needs, needs, "{}", style.name);
         match preset {
-            Some(preset) => assert_eq!(style.volume_source(), VolumeSource::Preset(preset)),
+            Some(preset) => assert_eq!(style.volume_source, VolumeSource::Preset(preset)),
             None => assert!(matches!(
-                style.volume_source(),
+                style.volume_source,
                 VolumeSource::Spectrum { .. }
             )),
         }
@@ -348,12 +363,12 @@ fn a_style_on_a_root_styles_every_mesh_below_it_including_later_ones() {
         .expect("style")
         .base_color = Color::srgb(0.2, 0.4, 0.6);
     app.update();
-    let recoloured = material_handle(&app, early).expect("styled");
-    assert_ne!(recoloured, root_material);
+    let recolored = material_handle(&app, early).expect("styled");
+    assert_ne!(recolored, root_material);
     assert!(
         [late, outside]
             .iter()
-            .all(|e| material_handle(&app, *e) == Some(recoloured))
+            .all(|e| material_handle(&app, *e) == Some(recolored))
     );
     assert_eq!(material_handle(&app, nested_mesh), Some(plain));
 

@@ -24,8 +24,8 @@ fn temp_assets(tag: &str) -> PathBuf {
     dir.canonicalize().expect("canonical temp dir")
 }
 
-fn flat_volume(colour: [u8; 4]) -> ToneVolume {
-    ToneVolume::new(4, 2, 3, vec![colour; 4 * 2 * 3])
+fn flat_volume(color: [u8; 4]) -> ToneVolume {
+    ToneVolume::new(4, 2, 3, vec![color; 4 * 2 * 3])
         .expect("valid")
         .with_filter(VolumeFilter::Nearest)
         .with_address([

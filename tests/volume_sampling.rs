@@ -64,13 +64,13 @@ fn nearest_wraps_with_repeat() {
 }
 
 #[test]
-fn linear_is_exact_at_texel_centres() {
+fn linear_is_exact_at_texel_centers() {
     for address in [VolumeAddress::Clamp, VolumeAddress::Repeat] {
         let volume = row(VolumeFilter::Linear, address);
         for i in 0..4 {
-            let centre = (i as f32 + 0.5) / 4.0;
+            let center = (i as f32 + 0.5) / 4.0;
             let expected = decode_texel(volume.texel(i, 0, 0).expect("in range"));
-            assert_close(at_x(&volume, centre), expected, 1e-5);
+            assert_close(at_x(&volume, center), expected, 1e-5);
         }
     }
 }
@@ -107,7 +107,7 @@ fn linear_edges_clamp_or_wrap() {
 }
 
 #[test]
-fn trilinear_centre_is_mean_of_eight_texels() {
+fn trilinear_center_is_mean_of_eight_texels() {
     let codes = [0u8, 30, 70, 110, 150, 190, 230, 255];
     let volume = ToneVolume::new(2, 2, 2, codes.iter().map(|&c| grey(c)).collect()).expect("valid");
     let mean = codes
@@ -172,19 +172,19 @@ fn srgb_transfer_round_trips_every_code() {
 }
 
 #[test]
-fn from_fn_evaluates_texel_centres() {
+fn from_fn_evaluates_texel_centers() {
     let volume = ToneVolume::from_fn(4, 2, 3, |p| Vec4::new(p.x, p.y, p.z, 1.0)).expect("valid");
     for z in 0..3 {
         for y in 0..2 {
             for x in 0..4 {
-                let centre = Vec3::new(
+                let center = Vec3::new(
                     (x as f32 + 0.5) / 4.0,
                     (y as f32 + 0.5) / 2.0,
                     (z as f32 + 0.5) / 3.0,
                 );
-                let sampled = volume.sample(centre);
+                let sampled = volume.sample(center);
                 // One sRGB code step is at most 0.013 in linear terms near white.
-                assert_close(sampled, centre.extend(1.0), 0.007);
+                assert_close(sampled, center.extend(1.0), 0.007);
             }
         }
     }

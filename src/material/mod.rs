@@ -26,33 +26,27 @@ use bevy::{
     prelude::*,
     render::render_resource::{
         AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
-        VertexFormat,
     },
     shader::{ShaderDefVal, ShaderRef, load_shader_library},
 };
 
+use crate::quantity::{Quantity, vertex_attribute};
+
 /// Per-vertex curvature in `[0, 1]` (`Float32`), read by [`ZAxis::CurvatureNDotV`]
 /// and [`ZAxis::Curvature`].
-pub const ATTRIBUTE_CURVATURE: MeshVertexAttribute =
-    MeshVertexAttribute::new("XToon_Curvature", 3_961_729_402_117, VertexFormat::Float32);
+pub const ATTRIBUTE_CURVATURE: MeshVertexAttribute = vertex_attribute(Quantity::Curvature);
 
 /// Per-vertex mesh saliency in `[0, 1]` (`Float32`), read by
 /// [`ZAxis::SaliencyHighlight`] and [`ZAxis::Saliency`].
-pub const ATTRIBUTE_SALIENCY: MeshVertexAttribute =
-    MeshVertexAttribute::new("XToon_Saliency", 3_961_729_402_118, VertexFormat::Float32);
+pub const ATTRIBUTE_SALIENCY: MeshVertexAttribute = vertex_attribute(Quantity::Saliency);
 
 /// Curvature used for meshes without [`ATTRIBUTE_CURVATURE`]: mid-range, so a
 /// curvature axis shows its middle slice rather than an extreme.
-pub const FALLBACK_CURVATURE: f32 = 0.5;
+pub const FALLBACK_CURVATURE: f32 = Quantity::Curvature.info().fallback;
 
 /// Saliency used for meshes without [`ATTRIBUTE_SALIENCY`]: nothing is salient,
 /// so saliency-driven highlights stay off.
-pub const FALLBACK_SALIENCY: f32 = 0.0;
-
-/// Shader location of [`ATTRIBUTE_CURVATURE`], above Bevy's own 0-7.
-pub const CURVATURE_SHADER_LOCATION: u32 = 8;
-/// Shader location of [`ATTRIBUTE_SALIENCY`].
-pub const SALIENCY_SHADER_LOCATION: u32 = 9;
+pub const FALLBACK_SALIENCY: f32 = Quantity::Saliency.info().fallback;
 
 const SHADER_PATH: &str = "embedded://bevy_xtoon/material/xtoon.wgsl";
 
@@ -580,13 +574,13 @@ impl Material for XToonMaterial {
         }
         let mut attributes = Vec::new();
         let mut defs: Vec<ShaderDefVal> = Vec::new();
-        if layout.0.contains(ATTRIBUTE_CURVATURE) {
-            attributes.push(ATTRIBUTE_CURVATURE.at_shader_location(CURVATURE_SHADER_LOCATION));
-            defs.push("XTOON_CURVATURE".into());
-        }
-        if layout.0.contains(ATTRIBUTE_SALIENCY) {
-            attributes.push(ATTRIBUTE_SALIENCY.at_shader_location(SALIENCY_SHADER_LOCATION));
-            defs.push("XTOON_SALIENCY".into());
+        for quantity in Quantity::ALL {
+            let attribute = vertex_attribute(quantity);
+            if layout.0.contains(attribute.id) {
+                let info = quantity.info();
+                attributes.push(attribute.at_shader_location(info.shader_location));
+                defs.push(info.shader_def.into());
+            }
         }
         if attributes.is_empty() {
             return Ok(());

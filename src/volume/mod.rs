@@ -43,6 +43,7 @@ pub use file::SliceLayout;
 pub use loader::{ToneVolumeLoader, ToneVolumeLoaderSettings, ToneVolumePlugin};
 pub use presets::{Preset, write_preset_sheets, write_presets};
 
+use bevy::color::Srgba;
 use bevy::asset::RenderAssetUsages;
 use bevy::image::{Image, ImageAddressMode, ImageFilterMode, ImageSampler, ImageSamplerDescriptor};
 use bevy::math::{Vec3, Vec4};
@@ -151,19 +152,19 @@ impl ToneVolume {
         width: u32,
         height: u32,
         depth: u32,
-        colour: impl Fn(Vec3) -> Vec4,
+        color: impl Fn(Vec3) -> Vec4,
     ) -> Result<ToneVolume, VolumeError> {
         check_extent(width, height, depth).map_err(VolumeError::Build)?;
         let mut texels = Vec::with_capacity(width as usize * height as usize * depth as usize);
         for z in 0..depth {
             for y in 0..height {
                 for x in 0..width {
-                    let centre = Vec3::new(
+                    let center = Vec3::new(
                         (x as f32 + 0.5) / width as f32,
                         (y as f32 + 0.5) / height as f32,
                         (z as f32 + 0.5) / depth as f32,
                     );
-                    texels.push(encode_linear(colour(centre)));
+                    texels.push(encode_linear(color(center)));
                 }
             }
         }
@@ -507,12 +508,7 @@ fn linear_taps(coordinate: f32, extent: u32, address: VolumeAddress) -> (u32, u3
 
 /// sRGB transfer function, decoding: 8-bit code value to linear [0, 1].
 pub fn srgb_to_linear(code: u8) -> f32 {
-    let c = f32::from(code) / 255.0;
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
+    Srgba::gamma_function(f32::from(code) / 255.0)
 }
 
 /// sRGB transfer function, encoding: linear [0, 1] (clamped) to the nearest 8-bit code.
@@ -522,12 +518,7 @@ pub fn linear_to_srgb(linear: f32) -> u8 {
     } else {
         linear.clamp(0.0, 1.0)
     };
-    let c = if l <= 0.003_130_8 {
-        l * 12.92
-    } else {
-        1.055 * l.powf(1.0 / 2.4) - 0.055
-    };
-    (c * 255.0).round() as u8
+    (Srgba::gamma_function_inverse(l) * 255.0).round() as u8
 }
 
 /// Decodes an sRGB RGBA8 texel to linear RGBA (alpha is already linear).
@@ -541,16 +532,16 @@ pub fn decode_texel(texel: [u8; 4]) -> Vec4 {
 }
 
 /// Encodes linear RGBA (clamped to [0, 1]) to an sRGB RGBA8 texel (alpha stays linear).
-pub fn encode_linear(colour: Vec4) -> [u8; 4] {
-    let alpha = if colour.w.is_nan() {
+pub fn encode_linear(color: Vec4) -> [u8; 4] {
+    let alpha = if color.w.is_nan() {
         0.0
     } else {
-        colour.w.clamp(0.0, 1.0)
+        color.w.clamp(0.0, 1.0)
     };
     [
-        linear_to_srgb(colour.x),
-        linear_to_srgb(colour.y),
-        linear_to_srgb(colour.z),
+        linear_to_srgb(color.x),
+        linear_to_srgb(color.y),
+        linear_to_srgb(color.z),
         (alpha * 255.0).round() as u8,
     ]
 }

@@ -171,7 +171,7 @@ impl Preset {
             Preset::CrossHatching => Ok(screen_tone(hatching_ink)),
             Preset::Gradation => gradation(),
             Preset::OutFocus => ToneVolume::from_fn(SIDE, SIDE, SLICES, out_focus),
-            Preset::XToonDepth => xtoon_2d(|x, y| xtoon_depth_colour(x, y).extend(1.0)),
+            Preset::XToonDepth => xtoon_2d(|x, y| xtoon_depth_color(x, y).extend(1.0)),
             Preset::XToonBacklight => xtoon_2d(xtoon_backlight),
             Preset::XToonHighlight => xtoon_2d(xtoon_highlight),
         };
@@ -304,8 +304,8 @@ fn gradient(offset: f32, y: f32) -> f32 {
 }
 
 fn gradation_slice_mean(offset: f32) -> f32 {
-    let centre = |i: u32| (i as f32 + 0.5) / SIDE as f32;
-    (0..SIDE).map(|i| gradient(offset, centre(i))).sum::<f32>() / SIDE as f32
+    let center = |i: u32| (i as f32 + 0.5) / SIDE as f32;
+    (0..SIDE).map(|i| gradient(offset, center(i))).sum::<f32>() / SIDE as f32
 }
 
 /// The offset of slice `slice`'s gradient, found by bisection so that its mean linear
@@ -341,7 +341,7 @@ fn gradation() -> Result<ToneVolume, VolumeError> {
 
 /// Out-focusing's RGB: the toon tones, in focus near the camera (D ≤ 0.25), then blurring
 /// (wider band edges) and fading toward fog as the depth D grows.
-fn out_focus_colour(x: f32, depth: f32) -> Vec3 {
+fn out_focus_color(x: f32, depth: f32) -> Vec3 {
     let blur = smoothstep(0.25, 0.75, depth);
     three_tone(x, 0.02 + 0.7 * blur).lerp(fog(), 0.65 * blur)
 }
@@ -371,7 +371,7 @@ fn out_focus(uvw: Vec3) -> Vec4 {
     } else {
         smoothstep(band, band + softness, facing)
     };
-    out_focus_colour(uvw.x, depth).extend(alpha)
+    out_focus_color(uvw.x, depth).extend(alpha)
 }
 
 /// Four tones along n·l with band edges `softness` wide: the X-Toon depth texture's full
@@ -397,7 +397,7 @@ fn srgb(r: f32, g: f32, b: f32) -> Vec3 {
 
 /// X-Toon depth abstraction: four crisp tones near; with depth the band edges widen, the
 /// bands merge and the contrast fades toward paper.
-fn xtoon_depth_colour(x: f32, depth: f32) -> Vec3 {
+fn xtoon_depth_color(x: f32, depth: f32) -> Vec3 {
     let abstraction = smoothstep(0.0, 0.9, depth);
     four_tone(x, 0.02 + 0.6 * abstraction).lerp(paper(), 0.85 * abstraction)
 }
@@ -410,22 +410,22 @@ fn backlight_glow() -> Vec3 {
 fn xtoon_backlight(x: f32, y: f32) -> Vec4 {
     // White at the silhouette, a pale blue glow inward, gone by y = 0.5.
     let rim = 1.0 - smoothstep(0.30, 0.50, y);
-    let rim_colour = lit().lerp(backlight_glow(), smoothstep(0.06, 0.30, y));
-    three_tone(x, 0.0).lerp(rim_colour, rim).extend(1.0)
+    let rim_color = lit().lerp(backlight_glow(), smoothstep(0.06, 0.30, y));
+    three_tone(x, 0.0).lerp(rim_color, rim).extend(1.0)
 }
 
 fn xtoon_highlight(x: f32, y: f32) -> Vec4 {
-    let colour = if y > 0.6 {
+    let color = if y > 0.6 {
         lit()
     } else {
         three_tone_up_to(x, 0.0, lit_under_highlight())
     };
-    colour.extend(1.0)
+    color.extend(1.0)
 }
 
 /// A classic 2D X-Toon texture (x = n·l across, y down), one slice deep.
-fn xtoon_2d(colour: impl Fn(f32, f32) -> Vec4) -> Result<ToneVolume, VolumeError> {
-    let texture = ToneVolume::from_fn(SIDE, SIDE, 1, |uvw| colour(uvw.x, uvw.y))?;
+fn xtoon_2d(color: impl Fn(f32, f32) -> Vec4) -> Result<ToneVolume, VolumeError> {
+    let texture = ToneVolume::from_fn(SIDE, SIDE, 1, |uvw| color(uvw.x, uvw.y))?;
     let slice = texture
         .slice(0)
         .ok_or(VolumeError::Build(VolumeFault::ZeroSize {
@@ -463,11 +463,11 @@ fn to_nearest_integer(s: f32) -> f32 {
 fn halftone_dot_ink(u: f32, v: f32, amount: f32) -> f32 {
     let (s, t) = ((u * CELLS).rem_euclid(1.0), (v * CELLS).rem_euclid(1.0));
     let corner = Vec2::new(s.min(1.0 - s), t.min(1.0 - t)).length();
-    let centre = Vec2::new(s - 0.5, t - 0.5).length();
+    let center = Vec2::new(s - 0.5, t - 0.5).length();
     // The farthest a point gets from any dot is half a cell (edge midpoints).
     let max_distance = 0.5 * CELL_TEXELS;
     coverage(
-        corner.min(centre) * CELL_TEXELS,
+        corner.min(center) * CELL_TEXELS,
         full_radius(amount, max_distance),
     )
 }
@@ -513,10 +513,10 @@ fn hatching_ink(u: f32, v: f32, amount: f32) -> f32 {
 /// whose coverage grows continuously with `amount` from none (0) to solid (1). Slice k is
 /// calibrated by bisection on `amount` so that its mean linear intensity is k / (SLICES − 1).
 fn screen_tone(ink: impl Fn(f32, f32, f32) -> f32) -> ToneVolume {
-    let centre = |i: u32| (i as f32 + 0.5) / SIDE as f32;
+    let center = |i: u32| (i as f32 + 0.5) / SIDE as f32;
     let slice_ink = |amount: f32| -> Vec<f32> {
         (0..SIDE * SIDE)
-            .map(|i| ink(centre(i % SIDE), centre(i / SIDE), amount))
+            .map(|i| ink(center(i % SIDE), center(i / SIDE), amount))
             .collect()
     };
     let mean = |values: &[f32]| values.iter().sum::<f32>() / values.len() as f32;
@@ -590,15 +590,15 @@ pub fn contact_sheet(volume: &ToneVolume) -> RgbaImage {
                 let x = px * volume.width() / SHEET_CELL;
                 let y = py * volume.height() / SHEET_CELL;
                 let texel = volume.texel(x, y, z).unwrap_or([0, 0, 0, 0]);
-                let colour = super::decode_texel(texel);
+                let color = super::decode_texel(texel);
                 let checker = if ((px / 8) + (py / 8)) % 2 == 0 {
                     0.8
                 } else {
                     0.5
                 };
-                let over = colour
+                let over = color
                     .truncate()
-                    .lerp(Vec3::splat(checker), 1.0 - colour.w)
+                    .lerp(Vec3::splat(checker), 1.0 - color.w)
                     .extend(1.0);
                 sheet.put_pixel(left + px, top + py, Rgba(super::encode_linear(over)));
             }

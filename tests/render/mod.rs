@@ -37,8 +37,8 @@ use bevy_xtoon::{
         XToonMaterial, XToonMaterialUniform,
         cpu_mirror::{self, Fragment, LightSample},
     },
-    render_capture::{CapturedFrame, HeadlessRenderer},
 };
+use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer};
 
 type Job = Box<dyn FnOnce(&mut HeadlessRenderer) + Send>;
 

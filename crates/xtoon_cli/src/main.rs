@@ -1,0 +1,644 @@
+//! `xtoon`: command-line tools of bevy_xtoon.
+//!
+//! ```text
+//! xtoon analyze <MESH> --out <CSV> [--attributes curvature|curvature,saliency]
+//!               [--method <name>] [--saliency-mode exact|fast|auto] [--timings]
+//! xtoon help
+//! ```
+//!
+//! Every failure is one line on stderr naming the file or argument at fault,
+//! with exit status 1 (2 for usage errors); nothing panics on bad input.
+
+use std::ffi::{OsStr, OsString};
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use bevy::math::UVec2;
+use bevy_xtoon::style::StyleRegistry;
+use clap::builder::{EnumValueParser, PossibleValue, PossibleValuesParser, TypedValueParser};
+use clap::error::{ContextKind, ContextValue, ErrorKind};
+use clap::{ArgAction, Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
+use xtoon_dev::showcase::parse_size;
+use xtoon_geometry::io::{MeshLoadError, load_mesh};
+use xtoon_geometry::{
+    CurvatureMethod, GeometryError, SaliencyError, SaliencyMode, SaliencyOptions, SurfaceMesh,
+    mesh_saliency,
+};
+
+// Usage lines are written out rather than generated: the mandatory arguments are optional
+// to clap (so that their absence gets the messages below), and scripts grep these lines.
+const ANALYZE_USAGE: &str = "xtoon analyze <MESH> --out <CSV> [OPTIONS]";
+const PRESETS_USAGE: &str = "xtoon presets <DIR> [--sheets <DIR>]";
+const REPORT_USAGE: &str = "xtoon report <curvature|saliency|styles> [--out-dir <DIR>]";
+const RENDER_USAGE: &str =
+    "xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]";
+const BAKE_USAGE: &str = "xtoon bake <IN.glb|IN.gltf> <OUT.glb>";
+
+/// The root help's usage: every command's line, aligned under `Usage: `.
+fn root_usage() -> String {
+    [
+        ANALYZE_USAGE,
+        PRESETS_USAGE,
+        REPORT_USAGE,
+        RENDER_USAGE,
+        BAKE_USAGE,
+        "xtoon help [COMMAND]",
+    ]
+    .join("\n       ")
+}
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "xtoon",
+    bin_name = "xtoon",
+    version,
+    about = "xtoon: tools of bevy_xtoon (extended cartoon rendering with 3D toon textures)",
+    override_usage = root_usage()
+)]
+struct Cli {
+    // Optional so that a bare `xtoon` is a one-line usage error, not the help on stderr.
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Per-vertex curvature (and saliency) of a mesh file, as CSV
+    ///
+    /// Per-vertex attributes of a mesh, one CSV row per vertex in the file's order.
+    #[command(override_usage = ANALYZE_USAGE)]
+    Analyze(AnalyzeArgs),
+    /// Write the preset tone volumes as PNG files (the layout the loader reads); with
+    /// --sheets, also a contact sheet of each preset's slices
+    #[command(override_usage = PRESETS_USAGE)]
+    Presets(PresetsArgs),
+    /// Regenerate the accuracy/speed figures and charts
+    ///
+    /// Regenerate the accuracy/speed figures and charts, and print their Markdown.
+    #[command(override_usage = REPORT_USAGE)]
+    Report(ReportArgs),
+    /// Render a mesh file headless (Vulkan; lavapipe works) in one style
+    ///
+    /// Render a mesh file headless (Vulkan; lavapipe works) in one style, after its
+    /// analysis has finished.
+    #[command(override_usage = RENDER_USAGE)]
+    Render(RenderArgs),
+    /// Write _CURVATURE and _SALIENCY vertex attributes into a GLB, so that apps using
+    /// xtoon_gltf_plugin() load them instead of analysing on load
+    #[command(override_usage = BAKE_USAGE)]
+    Bake(BakeArgs),
+}
+
+// The argument structs carry no doc comments: on an `Args` struct they would replace the
+// command's about text written on its `Command` variant.
+
+#[derive(Debug, Args)]
+struct AnalyzeArgs {
+    /// The mesh file: .obj, .ply (ascii/binary), .stl (ascii/binary), .gltf or .glb
+    ///
+    /// The mesh file: .obj, .ply (ascii/binary), .stl (ascii/binary), .gltf or .glb. Rows
+    /// follow the file's vertices: OBJ `v` records, PLY vertex elements, STL facet corners
+    /// (3 per facet), glTF primitive vertices in scene order.
+    #[arg(value_name = "MESH")]
+    mesh: Option<PathBuf>,
+    /// Where to write the CSV (required)
+    #[arg(short, long, value_name = "CSV")]
+    out: Option<PathBuf>,
+    /// curvature, saliency or both (comma-separated); columns: k1,k2,mean,gauss[,saliency]
+    // `Set`, not the `Append` a `Vec` gets by default, so that a second one is an error.
+    #[arg(
+        long,
+        value_name = "LIST",
+        value_delimiter = ',',
+        action = ArgAction::Set,
+        default_value = "curvature",
+        value_parser = TrimmedAttribute
+    )]
+    attributes: Vec<Attribute>,
+    /// Curvature estimator (smoothed is an alias of default)
+    #[arg(long, value_name = "NAME", default_value = "default", value_parser = method_parser())]
+    method: CurvatureMethod,
+    /// How saliency is computed, from the mean curvature of --method
+    #[arg(long, value_name = "MODE", value_enum, default_value_t = SaliencyModeArg::Exact)]
+    saliency_mode: SaliencyModeArg,
+    /// Print one JSON line of counts and timings to stdout:
+    /// {"vertices":N,"faces":M,"seconds":{"load":..,"weld":..,"curvature":..[,"saliency":..]}}
+    #[arg(long)]
+    timings: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Attribute {
+    /// The k1, k2, mean and gauss columns
+    Curvature,
+    /// A saliency column, in [0, 1]
+    Saliency,
+}
+
+/// Parses one `--attributes` item after trimming it, as `curvature, saliency` (one shell
+/// word with a space) has always been accepted.
+#[derive(Debug, Clone, Copy)]
+struct TrimmedAttribute;
+
+impl TypedValueParser for TrimmedAttribute {
+    type Value = Attribute;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &OsStr,
+    ) -> Result<Attribute, clap::Error> {
+        let value = value.to_str().map_or(value, |text| OsStr::new(text.trim()));
+        EnumValueParser::<Attribute>::new().parse_ref(cmd, arg, value)
+    }
+
+    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
+        Some(Box::new(
+            Attribute::value_variants()
+                .iter()
+                .filter_map(ValueEnum::to_possible_value),
+        ))
+    }
+}
+
+/// `--method` names from [`CurvatureMethod::name`], parsed by its `FromStr` (which also
+/// takes `smoothed`, the default's own name).
+fn method_parser() -> impl TypedValueParser<Value = CurvatureMethod> {
+    let values = CurvatureMethod::ALL.map(|method| {
+        let value = PossibleValue::new(method.name());
+        if method == CurvatureMethod::Smoothed {
+            value.alias("smoothed")
+        } else {
+            value
+        }
+    });
+    PossibleValuesParser::new(values).try_map(|name| name.parse::<CurvatureMethod>())
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SaliencyModeArg {
+    /// The definition: cost grows quadratically under refinement
+    Exact,
+    /// Clustered on a lattice: cost per vertex bounded whatever the density
+    Fast,
+    /// Whichever of exact and fast is cheaper for the mesh
+    Auto,
+}
+
+impl From<SaliencyModeArg> for SaliencyMode {
+    fn from(mode: SaliencyModeArg) -> Self {
+        match mode {
+            SaliencyModeArg::Exact => SaliencyMode::Exact,
+            SaliencyModeArg::Fast => SaliencyMode::FAST,
+            SaliencyModeArg::Auto => SaliencyMode::AUTO,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct PresetsArgs {
+    /// Where to write the preset volumes
+    #[arg(value_name = "DIR")]
+    dir: Option<PathBuf>,
+    /// Also write a contact sheet of each preset's slices here
+    #[arg(long, value_name = "DIR")]
+    sheets: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct ReportArgs {
+    /// Which report
+    #[arg(value_name = "NAME", value_enum)]
+    name: Option<ReportName>,
+    /// Where the figures, charts and Markdown go
+    #[arg(long, value_name = "DIR", default_value = "docs")]
+    out_dir: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ReportName {
+    /// Accuracy and speed of the curvature estimators
+    Curvature,
+    /// Saliency accuracy and speed; reads real meshes from $XTOON_MESHES when set
+    Saliency,
+    /// Every style rendered on shared meshes from $XTOON_MESHES (needs Vulkan)
+    Styles,
+}
+
+impl ReportName {
+    fn name(self) -> &'static str {
+        match self {
+            ReportName::Curvature => "curvature",
+            ReportName::Saliency => "saliency",
+            ReportName::Styles => "styles",
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct RenderArgs {
+    /// The mesh file (as for analyze)
+    #[arg(value_name = "MESH")]
+    mesh: Option<PathBuf>,
+    /// The style preset (required)
+    // The names come from the registry, so a new style is listed without editing this.
+    #[arg(
+        long,
+        value_name = "STYLE",
+        value_parser = PossibleValuesParser::new(StyleRegistry::builtin().preset_names())
+    )]
+    style: Option<String>,
+    /// Where to write the PNG (required)
+    #[arg(short, long, value_name = "PNG")]
+    out: Option<PathBuf>,
+    /// Picture size in pixels, 16 to 8192 a side
+    #[arg(long, value_name = "WxH", default_value = "800x800", value_parser = parse_size)]
+    size: UVec2,
+    /// Replaces the style's preset tone volume (.tone or PNG)
+    #[arg(long, value_name = "FILE")]
+    volume: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct BakeArgs {
+    /// The glTF or GLB to read
+    #[arg(value_name = "IN.glb|IN.gltf")]
+    input: Option<PathBuf>,
+    /// The GLB to write
+    #[arg(value_name = "OUT.glb")]
+    output: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    match run(std::env::args_os().collect()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("xtoon: {error}");
+            ExitCode::from(error.exit_status())
+        }
+    }
+}
+
+/// Why a command failed. Each message is one line.
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    /// Bad command line.
+    #[error("{0} (see `xtoon help`)")]
+    Usage(String),
+    /// The mesh file could not be loaded (the message names the file).
+    #[error(transparent)]
+    Load(#[from] MeshLoadError),
+    /// The mesh loaded but cannot be analysed.
+    #[error("{}: {source}", path.display())]
+    Geometry {
+        path: PathBuf,
+        source: GeometryError,
+    },
+    /// Saliency rejected its input.
+    #[error("{}: saliency: {source}", path.display())]
+    Saliency {
+        path: PathBuf,
+        source: SaliencyError,
+    },
+    /// A report or preset command failed (the message says where).
+    #[error("{0}")]
+    Other(String),
+    /// The output could not be written.
+    #[error("{}: cannot write: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+impl CliError {
+    fn exit_status(&self) -> u8 {
+        match self {
+            CliError::Usage(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+fn usage(message: impl Into<String>) -> CliError {
+    CliError::Usage(message.into())
+}
+
+/// `args` includes the program name.
+fn run(args: Vec<OsString>) -> Result<(), CliError> {
+    let command = Cli::command();
+    let parsed = command
+        .clone()
+        .try_get_matches_from(&args)
+        .and_then(|matches| Cli::from_arg_matches(&matches));
+    let cli = match parsed {
+        Ok(cli) => cli,
+        // Help and version go to stdout with status 0.
+        Err(error) if !error.use_stderr() => {
+            // Nothing better to do when stdout is gone.
+            let _ = error.print();
+            return Ok(());
+        }
+        Err(error) => {
+            let subcommand = args
+                .get(1)
+                .and_then(|name| name.to_str())
+                .filter(|name| command.find_subcommand(name).is_some());
+            return Err(usage(usage_message(&error, subcommand)));
+        }
+    };
+    match cli.command {
+        None => Err(usage("no command given")),
+        Some(Command::Analyze(args)) => analyze(&Analysis::new(args)?),
+        Some(Command::Presets(args)) => presets(args),
+        Some(Command::Report(args)) => report(args),
+        Some(Command::Render(args)) => render(args),
+        Some(Command::Bake(args)) => bake(args),
+    }
+}
+
+/// One line for a clap error (whose own rendering spans several lines with the usage),
+/// from the error's context. `subcommand` is the command being parsed, if known.
+fn usage_message(error: &clap::Error, subcommand: Option<&str>) -> String {
+    let strings = |kind| match error.get(kind) {
+        Some(ContextValue::String(text)) => vec![text.clone()],
+        Some(ContextValue::Strings(texts)) => texts.clone(),
+        Some(ContextValue::StyledStr(text)) => vec![text.to_string()],
+        Some(ContextValue::StyledStrs(texts)) => texts.iter().map(ToString::to_string).collect(),
+        _ => Vec::new(),
+    };
+    let string = |kind| strings(kind).into_iter().next().unwrap_or_default();
+    // `--out <CSV>` or `--out=x`: the option itself.
+    let arg = string(ContextKind::InvalidArg);
+    let name = arg.split([' ', '=']).next().unwrap_or_default();
+    let value = string(ContextKind::InvalidValue);
+    let hint = strings(ContextKind::SuggestedArg)
+        .into_iter()
+        .chain(strings(ContextKind::SuggestedSubcommand))
+        .next()
+        .map(|suggestion| format!("; did you mean `{suggestion}`?"))
+        .unwrap_or_default();
+    match error.kind() {
+        ErrorKind::InvalidSubcommand => format!(
+            "unknown command `{}`{hint}",
+            string(ContextKind::InvalidSubcommand)
+        ),
+        ErrorKind::UnknownArgument if arg.starts_with('-') && arg != "-" => match subcommand {
+            Some(command) => format!("unknown option `{name}` for {command}{hint}"),
+            None => format!("unknown option `{name}`{hint}"),
+        },
+        ErrorKind::UnknownArgument => format!("unexpected extra argument `{arg}`"),
+        ErrorKind::InvalidValue if value.is_empty() => format!("{name} needs a value"),
+        ErrorKind::InvalidValue => {
+            let valid = strings(ContextKind::ValidValue);
+            if valid.is_empty() {
+                format!("invalid value `{value}` for {name}")
+            } else {
+                format!(
+                    "invalid value `{value}` for {name} (expected one of: {})",
+                    valid.join(", ")
+                )
+            }
+        }
+        // A value parser's own message (`--size`), which names the value.
+        ErrorKind::ValueValidation => match std::error::Error::source(error) {
+            Some(source) => source.to_string(),
+            None => format!("invalid value `{value}` for {name}"),
+        },
+        ErrorKind::ArgumentConflict if strings(ContextKind::PriorArg) == [arg.clone()] => {
+            format!("{name} given twice")
+        }
+        ErrorKind::TooManyValues => format!("{name} takes no value"),
+        // Anything else: clap's own first line, without its `error: `.
+        _ => {
+            let rendered = error.render().to_string();
+            let first = rendered.lines().next().unwrap_or_default();
+            first.strip_prefix("error: ").unwrap_or(first).to_string()
+        }
+    }
+}
+
+/// `xtoon presets <DIR> [--sheets <DIR>]`.
+fn presets(args: PresetsArgs) -> Result<(), CliError> {
+    let dir = args
+        .dir
+        .ok_or_else(|| usage("presets needs an output directory"))?;
+    let written =
+        bevy_xtoon::volume::write_presets(&dir).map_err(|e| CliError::Other(e.to_string()))?;
+    eprintln!(
+        "xtoon: wrote {} preset volumes to {}",
+        written.len(),
+        dir.display()
+    );
+    if let Some(sheets) = args.sheets {
+        let written = bevy_xtoon::volume::write_preset_sheets(&sheets)
+            .map_err(|e| CliError::Other(e.to_string()))?;
+        eprintln!(
+            "xtoon: wrote {} contact sheets to {}",
+            written.len(),
+            sheets.display()
+        );
+    }
+    Ok(())
+}
+
+/// `xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]`.
+fn render(args: RenderArgs) -> Result<(), CliError> {
+    use xtoon_cli::render::render_mesh_file;
+    use xtoon_dev::showcase::style_preset;
+    let mesh = args.mesh.ok_or_else(|| usage("render needs a mesh file"))?;
+    let style = args.style.ok_or_else(|| usage("render needs --style"))?;
+    let out = args.out.ok_or_else(|| usage("render needs --out <PNG>"))?;
+    // Cannot fail for a name clap accepted (both come from the same registry).
+    let style = style_preset(&style).map_err(usage)?;
+    render_mesh_file(&mesh, &style, &out, args.size, args.volume.as_deref())
+        .map_err(CliError::Other)?;
+    eprintln!("xtoon: wrote {}", out.display());
+    Ok(())
+}
+
+/// `xtoon bake <IN.glb|IN.gltf> <OUT.glb>`.
+fn bake(args: BakeArgs) -> Result<(), CliError> {
+    let (Some(input), Some(output)) = (args.input, args.output) else {
+        return Err(usage("bake needs an input glTF/GLB and an output GLB"));
+    };
+    let report =
+        xtoon_cli::bake::bake_gltf(&input, &output).map_err(|e| CliError::Other(e.to_string()))?;
+    eprintln!("xtoon: {report}");
+    Ok(())
+}
+
+/// `xtoon report <NAME> [--out-dir <DIR>]`.
+fn report(args: ReportArgs) -> Result<(), CliError> {
+    let name = args
+        .name
+        .ok_or_else(|| usage("report needs a name: curvature, saliency or styles"))?;
+    let out_dir = args.out_dir;
+    let markdown = match name {
+        ReportName::Curvature => xtoon_cli::report::curvature::write_curvature_report(&out_dir),
+        ReportName::Styles => {
+            let meshes = std::env::var_os("XTOON_MESHES").map(PathBuf::from);
+            xtoon_cli::report::styles::write_style_pictures(&out_dir, meshes.as_deref())
+        }
+        ReportName::Saliency => xtoon_cli::report::saliency::write_saliency_report(&out_dir),
+    }
+    .map_err(|e| CliError::Other(format!("report {}: {e}", name.name())))?;
+    println!("{markdown}");
+    Ok(())
+}
+
+/// What `xtoon analyze` computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct Attributes {
+    curvature: bool,
+    saliency: bool,
+}
+
+/// `xtoon analyze` arguments, checked.
+#[derive(Debug, Clone)]
+struct Analysis {
+    mesh: PathBuf,
+    out: PathBuf,
+    attributes: Attributes,
+    method: CurvatureMethod,
+    saliency_mode: SaliencyMode,
+    timings: bool,
+}
+
+impl Analysis {
+    fn new(args: AnalyzeArgs) -> Result<Self, CliError> {
+        let mesh = args
+            .mesh
+            .ok_or_else(|| usage("analyze needs a mesh file"))?;
+        let out = args.out.ok_or_else(|| usage("analyze needs --out <CSV>"))?;
+        Ok(Analysis {
+            mesh,
+            out,
+            attributes: Attributes {
+                curvature: args.attributes.contains(&Attribute::Curvature),
+                saliency: args.attributes.contains(&Attribute::Saliency),
+            },
+            method: args.method,
+            saliency_mode: args.saliency_mode.into(),
+            timings: args.timings,
+        })
+    }
+}
+
+/// Seconds spent in each stage of `analyze`.
+#[derive(Debug, Default)]
+struct Timings {
+    load: f64,
+    weld: f64,
+    curvature: f64,
+    saliency: Option<f64>,
+}
+
+fn analyze(args: &Analysis) -> Result<(), CliError> {
+    let mut timings = Timings::default();
+
+    let start = Instant::now();
+    let loaded = load_mesh(&args.mesh)?;
+    timings.load = start.elapsed().as_secs_f64();
+
+    let start = Instant::now();
+    let surface = SurfaceMesh::new(&loaded.positions, &loaded.indices).map_err(|source| {
+        CliError::Geometry {
+            path: args.mesh.clone(),
+            source,
+        }
+    })?;
+    timings.weld = start.elapsed().as_secs_f64();
+
+    // Saliency needs the mean curvature, so curvature is computed either way.
+    let start = Instant::now();
+    let curvature = surface.curvature(args.method);
+    timings.curvature = start.elapsed().as_secs_f64();
+
+    let mut columns: Vec<(&str, Vec<f32>)> = Vec::new();
+    if args.attributes.curvature {
+        columns.push(("k1", surface.scatter(&curvature.k1)));
+        columns.push(("k2", surface.scatter(&curvature.k2)));
+        columns.push(("mean", surface.scatter(&curvature.mean)));
+        columns.push(("gauss", surface.scatter(&curvature.gauss)));
+    }
+
+    // ---- saliency (bevy_xtoon::geometry::mesh_saliency) ------------------------------
+    if args.attributes.saliency {
+        let options = SaliencyOptions {
+            mode: args.saliency_mode,
+            ..SaliencyOptions::default()
+        };
+        let start = Instant::now();
+        let saliency = mesh_saliency(&surface, &curvature.mean, &options).map_err(|source| {
+            CliError::Saliency {
+                path: args.mesh.clone(),
+                source,
+            }
+        })?;
+        timings.saliency = Some(start.elapsed().as_secs_f64());
+        columns.push(("saliency", surface.scatter(&saliency)));
+    }
+    // -----------------------------------------------------------------------------------
+
+    write_csv(&args.out, &columns, loaded.vertex_count()).map_err(|source| CliError::Write {
+        path: args.out.clone(),
+        source,
+    })?;
+
+    eprintln!(
+        "xtoon: {}: {} vertices ({} after welding), {} triangles ({} degenerate skipped), {} curvature -> {}",
+        args.mesh.display(),
+        loaded.vertex_count(),
+        surface.vertex_count(),
+        loaded.triangle_count(),
+        surface.dropped_face_count(),
+        args.method.name(),
+        args.out.display(),
+    );
+    if args.timings {
+        println!(
+            "{}",
+            timings_json(loaded.vertex_count(), loaded.triangle_count(), &timings)
+        );
+    }
+    Ok(())
+}
+
+/// Writes the header and one row per file vertex. `{}` prints the shortest decimal that
+/// reads back as the same `f32`.
+fn write_csv(path: &Path, columns: &[(&str, Vec<f32>)], rows: usize) -> std::io::Result<()> {
+    let mut out = BufWriter::new(File::create(path)?);
+    let header: Vec<&str> = columns.iter().map(|(name, _)| *name).collect();
+    writeln!(out, "{}", header.join(","))?;
+    let mut line = String::new();
+    for row in 0..rows {
+        line.clear();
+        for (i, (_, values)) in columns.iter().enumerate() {
+            if i > 0 {
+                line.push(',');
+            }
+            // Infallible: writing to a String.
+            let _ = write!(line, "{}", values[row]);
+        }
+        line.push('\n');
+        out.write_all(line.as_bytes())?;
+    }
+    out.flush()
+}
+
+fn timings_json(vertices: usize, faces: usize, t: &Timings) -> String {
+    let mut seconds = format!(
+        "\"load\":{},\"weld\":{},\"curvature\":{}",
+        t.load, t.weld, t.curvature
+    );
+    if let Some(saliency) = t.saliency {
+        let _ = write!(seconds, ",\"saliency\":{saliency}");
+    }
+    format!("{{\"vertices\":{vertices},\"faces\":{faces},\"seconds\":{{{seconds}}}}}")
+}

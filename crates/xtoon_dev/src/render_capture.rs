@@ -1,0 +1,358 @@
+//! Headless rendering into an image that is read back to the CPU.
+//!
+//! [`HeadlessRenderer`] owns a Bevy [`App`] without windows or pipelined
+//! rendering and pumps its frames itself, so a caller can set up a scene,
+//! render it and get the pixels back ([`CapturedFrame`]). Tests use it to
+//! measure what [`XToonMaterial`](bevy_xtoon::material::XToonMaterial) draws; the
+//! CLI can use it to render stills.
+
+use std::{
+    panic::{AssertUnwindSafe, catch_unwind},
+    path::Path,
+    sync::mpsc,
+};
+
+use bevy::{
+    app::{PluginGroupBuilder, TerminalCtrlCHandlerPlugin},
+    camera::RenderTarget,
+    log::LogPlugin,
+    prelude::*,
+    render::{
+        RenderApp, RenderPlugin,
+        error_handler::{RenderError, RenderErrorHandler, RenderErrorPolicy},
+        pipelined_rendering::PipelinedRenderingPlugin,
+        render_resource::{
+            CachedPipelineState, PipelineCache, PollType, TextureFormat, TextureUsages,
+        },
+        renderer::{RenderAdapterInfo, RenderDevice},
+        view::screenshot::{Screenshot, ScreenshotCaptured},
+    },
+    shader::ShaderCacheError,
+    window::ExitCondition,
+};
+use thiserror::Error;
+
+use bevy_xtoon::material::XToonMaterialPlugin;
+
+/// Frames to wait for pipelines to finish compiling before giving up.
+const SETTLE_FRAME_LIMIT: u32 = 240;
+/// Frames always run before a scene counts as settled, so that newly added
+/// assets are extracted, prepared and their pipelines queued.
+const SETTLE_MIN_FRAMES: u32 = 3;
+/// Frames to wait for a requested screenshot.
+const CAPTURE_FRAME_LIMIT: u32 = 60;
+
+/// Why headless rendering failed.
+#[derive(Debug, Error)]
+pub enum CaptureError {
+    /// No GPU (or software) adapter could be initialised.
+    #[error("no GPU adapter could be initialised: {0}")]
+    NoAdapter(String),
+    /// A shader failed to compose or compile.
+    #[error("a render pipeline failed: {0}")]
+    Pipeline(String),
+    /// wgpu reported an error and rendering stopped.
+    #[error("the renderer stopped after an error: {0}")]
+    Render(String),
+    /// Pipelines were still compiling after the frame limit.
+    #[error("pipelines still compiling after {0} frames")]
+    NotSettled(u32),
+    /// The screenshot never arrived.
+    #[error("no screenshot arrived within {0} frames")]
+    Timeout(u32),
+    /// The captured texture has a format this module does not decode.
+    #[error("captured image has unsupported format {0:?}")]
+    Format(TextureFormat),
+    /// Writing a PNG failed.
+    #[error("writing {path}: {message}")]
+    Write {
+        /// Target file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// Renderer failure reported by wgpu, stored by [`record_render_error`].
+#[derive(Resource, Debug, Clone)]
+struct RenderFailure(String);
+
+fn record_render_error(
+    error: &RenderError,
+    main_world: &mut World,
+    _render_world: &mut World,
+) -> RenderErrorPolicy {
+    main_world.insert_resource(RenderFailure(format!(
+        "{:?}: {}",
+        error.ty, error.description
+    )));
+    RenderErrorPolicy::StopRendering
+}
+
+/// The default plugins, set up for rendering without a window: no winit, no
+/// pipelined rendering (frames finish inside `update`), synchronous pipeline
+/// compilation, no file watching, and logging only when `XTOON_LOG` is set
+/// (the global logger can only be installed once per process).
+pub fn headless_plugins() -> PluginGroupBuilder {
+    let group = DefaultPlugins
+        .build()
+        .set(RenderPlugin {
+            synchronous_pipeline_compilation: true,
+            ..default()
+        })
+        .set(WindowPlugin {
+            primary_window: None,
+            exit_condition: ExitCondition::DontExit,
+            close_when_requested: false,
+            ..default()
+        })
+        .set(AssetPlugin {
+            watch_for_changes_override: Some(false),
+            ..default()
+        })
+        .disable::<PipelinedRenderingPlugin>()
+        .disable::<TerminalCtrlCHandlerPlugin>();
+    let group = group.disable::<bevy::winit::WinitPlugin>();
+    if std::env::var_os("XTOON_LOG").is_some() {
+        group
+    } else {
+        group.disable::<LogPlugin>()
+    }
+}
+
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(text) = payload.downcast_ref::<&str>() {
+        (*text).to_owned()
+    } else if let Some(text) = payload.downcast_ref::<String>() {
+        text.clone()
+    } else {
+        "renderer initialisation panicked".to_owned()
+    }
+}
+
+/// A Bevy app that renders into images on demand.
+pub struct HeadlessRenderer {
+    app: App,
+}
+
+impl HeadlessRenderer {
+    /// [`headless_plugins`] plus [`XToonMaterialPlugin`].
+    pub fn new() -> Result<Self, CaptureError> {
+        Self::with_setup(|app| {
+            app.add_plugins(XToonMaterialPlugin);
+        })
+    }
+
+    /// [`headless_plugins`], then `setup` to add further plugins and systems.
+    ///
+    /// Bevy panics while building its renderer when no adapter exists; that
+    /// panic is caught here and returned as [`CaptureError::NoAdapter`].
+    pub fn with_setup(setup: impl FnOnce(&mut App)) -> Result<Self, CaptureError> {
+        let built = catch_unwind(AssertUnwindSafe(|| {
+            let mut app = App::new();
+            app.add_plugins(headless_plugins());
+            app
+        }));
+        let mut app = built.map_err(|payload| CaptureError::NoAdapter(panic_text(&*payload)))?;
+        if app.get_sub_app(RenderApp).is_none() {
+            return Err(CaptureError::NoAdapter(
+                "the render plugin created no render sub-app".to_owned(),
+            ));
+        }
+        app.insert_resource(RenderErrorHandler(record_render_error));
+        setup(&mut app);
+        let finished = catch_unwind(AssertUnwindSafe(|| {
+            app.finish();
+            app.cleanup();
+            app
+        }));
+        let app = finished.map_err(|payload| CaptureError::NoAdapter(panic_text(&*payload)))?;
+        Ok(HeadlessRenderer { app })
+    }
+
+    /// The adapter in use, e.g. `"llvmpipe (LLVM 15.0.6, 256 bits)"`.
+    pub fn adapter_name(&self) -> String {
+        self.app
+            .world()
+            .get_resource::<RenderAdapterInfo>()
+            .map(|info| info.name.clone())
+            .unwrap_or_default()
+    }
+
+    /// The app, for adding systems or resources.
+    pub fn app_mut(&mut self) -> &mut App {
+        &mut self.app
+    }
+
+    /// The main world, for spawning the scene.
+    pub fn world_mut(&mut self) -> &mut World {
+        self.app.world_mut()
+    }
+
+    /// Adds an sRGB RGBA8 image that a camera can render into; point a camera
+    /// at it with [`HeadlessRenderer::target`].
+    pub fn add_render_target(&mut self, width: u32, height: u32) -> Handle<Image> {
+        let mut image =
+            Image::new_target_texture(width, height, TextureFormat::Rgba8UnormSrgb, None);
+        image.texture_descriptor.usage |= TextureUsages::COPY_SRC;
+        self.world_mut().resource_mut::<Assets<Image>>().add(image)
+    }
+
+    /// The camera component that renders into `image`.
+    pub fn target(image: &Handle<Image>) -> RenderTarget {
+        RenderTarget::Image(image.clone().into())
+    }
+
+    /// Runs one frame and waits until the GPU has finished it.
+    pub fn update(&mut self) {
+        self.app.update();
+        if let Some(device) = self.app.world().get_resource::<RenderDevice>() {
+            // A failed wait only means the frame is still in flight; the next
+            // update waits again.
+            let _ = device.wgpu_device().poll(PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            });
+        }
+    }
+
+    fn check_health(&self) -> Result<usize, CaptureError> {
+        if let Some(failure) = self.app.world().get_resource::<RenderFailure>() {
+            return Err(CaptureError::Render(failure.0.clone()));
+        }
+        let Some(render_app) = self.app.get_sub_app(RenderApp) else {
+            return Err(CaptureError::Render("render sub-app is gone".to_owned()));
+        };
+        let Some(cache) = render_app.world().get_resource::<PipelineCache>() else {
+            return Ok(0);
+        };
+        for pipeline in cache.pipelines() {
+            if let CachedPipelineState::Err(error) = &pipeline.state
+                && !matches!(
+                    error,
+                    ShaderCacheError::ShaderNotLoaded(_)
+                        | ShaderCacheError::ShaderImportNotYetAvailable
+                )
+            {
+                let label = match &pipeline.descriptor {
+                    bevy::render::render_resource::PipelineDescriptor::RenderPipelineDescriptor(
+                        descriptor,
+                    ) => descriptor.label.clone().map(|l| l.to_string()),
+                    bevy::render::render_resource::PipelineDescriptor::ComputePipelineDescriptor(
+                        descriptor,
+                    ) => descriptor.label.clone().map(|l| l.to_string()),
+                };
+                return Err(CaptureError::Pipeline(format!(
+                    "{}: {error}",
+                    label.unwrap_or_else(|| "unnamed pipeline".to_owned())
+                )));
+            }
+        }
+        Ok(cache.waiting_pipelines().count())
+    }
+
+    /// Runs frames until no pipeline is waiting to compile, failing on the
+    /// first shader or wgpu error.
+    pub fn settle(&mut self) -> Result<(), CaptureError> {
+        let mut quiet_frames = 0;
+        for frame in 0..SETTLE_FRAME_LIMIT {
+            self.update();
+            let waiting = self.check_health()?;
+            if waiting == 0 && frame + 1 >= SETTLE_MIN_FRAMES {
+                quiet_frames += 1;
+                if quiet_frames >= 2 {
+                    return Ok(());
+                }
+            } else {
+                quiet_frames = 0;
+            }
+        }
+        Err(CaptureError::NotSettled(SETTLE_FRAME_LIMIT))
+    }
+
+    /// Settles the scene, renders one more frame and returns what `image`
+    /// (a camera's render target) holds.
+    pub fn capture(&mut self, image: &Handle<Image>) -> Result<CapturedFrame, CaptureError> {
+        self.settle()?;
+        let (sender, receiver) = mpsc::channel();
+        self.world_mut()
+            .spawn(Screenshot::image(image.clone()))
+            .observe(move |captured: On<ScreenshotCaptured>| {
+                // The receiver outlives the capture loop; a send error means
+                // nobody waits any more.
+                let _ = sender.send(captured.image.clone());
+            });
+        for _ in 0..CAPTURE_FRAME_LIMIT {
+            self.update();
+            self.check_health()?;
+            if let Ok(image) = receiver.try_recv() {
+                return CapturedFrame::from_image(&image);
+            }
+        }
+        Err(CaptureError::Timeout(CAPTURE_FRAME_LIMIT))
+    }
+}
+
+/// Read-back pixels, row-major from the top-left, as stored in the target
+/// (sRGB-encoded RGBA8 for [`HeadlessRenderer::add_render_target`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CapturedFrame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width * height` RGBA pixels.
+    pub pixels: Vec<[u8; 4]>,
+}
+
+impl CapturedFrame {
+    /// Decodes an RGBA8 or BGRA8 image.
+    pub fn from_image(image: &Image) -> Result<Self, CaptureError> {
+        let format = image.texture_descriptor.format;
+        let swap = match format {
+            TextureFormat::Rgba8Unorm | TextureFormat::Rgba8UnormSrgb => false,
+            TextureFormat::Bgra8Unorm | TextureFormat::Bgra8UnormSrgb => true,
+            other => return Err(CaptureError::Format(other)),
+        };
+        let size = image.texture_descriptor.size;
+        let data = image.data.as_deref().unwrap_or(&[]);
+        let pixels = data
+            .chunks_exact(4)
+            .map(|p| {
+                if swap {
+                    [p[2], p[1], p[0], p[3]]
+                } else {
+                    [p[0], p[1], p[2], p[3]]
+                }
+            })
+            .collect::<Vec<_>>();
+        if pixels.len() != (size.width * size.height) as usize {
+            return Err(CaptureError::Format(format));
+        }
+        Ok(CapturedFrame {
+            width: size.width,
+            height: size.height,
+            pixels,
+        })
+    }
+
+    /// The pixel at column `x`, row `y`, or `None` outside the frame.
+    pub fn pixel(&self, x: u32, y: u32) -> Option<[u8; 4]> {
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        self.pixels.get((y * self.width + x) as usize).copied()
+    }
+
+    /// Writes the frame as an RGBA PNG.
+    pub fn save_png(&self, path: &Path) -> Result<(), CaptureError> {
+        let write_error = |message: String| CaptureError::Write {
+            path: path.display().to_string(),
+            message,
+        };
+        let bytes = self.pixels.iter().flatten().copied().collect::<Vec<u8>>();
+        let buffer = image::RgbaImage::from_raw(self.width, self.height, bytes)
+            .ok_or_else(|| write_error("pixel count does not match the size".to_owned()))?;
+        buffer.save(path).map_err(|e| write_error(e.to_string()))
+    }
+}

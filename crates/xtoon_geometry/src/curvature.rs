@@ -1,0 +1,767 @@
+//! Per-vertex curvature estimators.
+//!
+//! - [`CurvatureMethod::Rusinkiewicz`]: S. Rusinkiewicz, "Estimating Curvatures and Their
+//!   Derivatives on Triangle Meshes", 3DPVT 2004. A second fundamental form is fitted per face
+//!   by least squares to the three edges and the differences of their vertex normals, then
+//!   accumulated per vertex in a rotated tangent frame, weighted by mixed Voronoi corner areas.
+//!   Each face's 3×3 normal equations are solved exactly in f64 (trimesh2 2.13 takes a
+//!   shortcut there that costs 8–26 % mean-curvature error on tori and ellipsoids).
+//! - [`CurvatureMethod::Smoothed`] (the default): the Rusinkiewicz estimate, averaged twice
+//!   over each vertex's 1-ring (a 2-ring support) with area × `(1 − d²/R²)²` weights, R set
+//!   by the local (root-mean-square) edge length. Raw per-face fits are noisy on irregular tessellations;
+//!   this averaging is what brings the error down there (see `docs/curvature.md`). For speed
+//!   it carries tensors as 3D world-space tensors with a second-order transport correction
+//!   instead of rotating frames per neighbour (see [`Transport`]); it agrees with the
+//!   frame-rotating formulation to four digits on every accuracy test.
+//! - [`CurvatureMethod::Meyer`]: M. Meyer, M. Desbrun, P. Schröder, A. Barr, "Discrete
+//!   Differential-Geometry Operators for Triangulated 2-Manifolds", 2003: cotangent-Laplacian
+//!   mean curvature and angle-defect Gaussian curvature over mixed areas. No directions.
+//! - [`CurvatureMethod::Taubin`]: G. Taubin, "Estimating the Tensor of Curvature of a Surface
+//!   from a Polyhedral Approximation", ICCV 1995.
+//!
+//! Sign convention for all: convex is positive with outward normals; a sphere of radius r
+//! gives k1 = k2 = H = 1/r and K = 1/r².
+
+use std::f64::consts::PI;
+use std::str::FromStr;
+
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+use wide::f32x8;
+
+use super::mesh::{Metric, PARALLEL_MIN, SurfaceMesh, par_map, vertex_chunk_len};
+
+mod batch;
+use batch::BATCH;
+
+/// Which curvature estimator to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum CurvatureMethod {
+    /// Rusinkiewicz tensors averaged over a small neighbourhood scaled to the local edge
+    /// length. Robust on irregular tessellations and noise: the default for shading.
+    #[default]
+    Smoothed,
+    /// Rusinkiewicz 2004 per-vertex tensors without averaging.
+    Rusinkiewicz,
+    /// Meyer et al. 2003 cotangent mean curvature and angle-defect Gaussian curvature.
+    Meyer,
+    /// Taubin 1995 curvature tensor from directional edge curvatures.
+    Taubin,
+}
+
+impl CurvatureMethod {
+    /// Every method, in the order charts list them.
+    pub const ALL: [CurvatureMethod; 4] = [
+        CurvatureMethod::Smoothed,
+        CurvatureMethod::Rusinkiewicz,
+        CurvatureMethod::Meyer,
+        CurvatureMethod::Taubin,
+    ];
+
+    /// The name the CLI and reports use.
+    pub fn name(self) -> &'static str {
+        match self {
+            CurvatureMethod::Smoothed => "default",
+            CurvatureMethod::Rusinkiewicz => "rusinkiewicz",
+            CurvatureMethod::Meyer => "meyer",
+            CurvatureMethod::Taubin => "taubin",
+        }
+    }
+}
+
+impl FromStr for CurvatureMethod {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "default" | "smoothed" => Ok(CurvatureMethod::Smoothed),
+            "rusinkiewicz" => Ok(CurvatureMethod::Rusinkiewicz),
+            "meyer" => Ok(CurvatureMethod::Meyer),
+            "taubin" => Ok(CurvatureMethod::Taubin),
+            other => Err(format!(
+                "unknown curvature method `{other}` (expected one of: default, smoothed, rusinkiewicz, meyer, taubin)"
+            )),
+        }
+    }
+}
+
+/// Per-surface-vertex curvature, in the input's units (1 / length).
+///
+/// Every vector has one entry per surface vertex of the [`SurfaceMesh`] it came from; use
+/// [`SurfaceMesh::scatter`] for per-original-vertex values. Values are always finite:
+/// isolated vertices get zeros.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Curvature {
+    /// Maximum principal curvature (k1 ≥ k2).
+    pub k1: Vec<f32>,
+    /// Minimum principal curvature.
+    pub k2: Vec<f32>,
+    /// Mean curvature H = (k1 + k2) / 2.
+    pub mean: Vec<f32>,
+    /// Gaussian curvature K = k1 · k2.
+    pub gauss: Vec<f32>,
+    /// Unit principal direction of k1 (zero where the method gives none: Meyer, isolated
+    /// vertices).
+    pub dir1: Vec<Vec3>,
+    /// Unit principal direction of k2, `normal × dir1`.
+    pub dir2: Vec<Vec3>,
+}
+
+/// Per-face least-squares second fundamental form `[kuu, kuv, kvv]` in the face frame
+/// `(t, b)`, with face normal `t × b`, and the mixed Voronoi areas of the face's corners
+/// (the fit's weights at each vertex). Stored in f32 (solved in f64): half the memory
+/// traffic, and f32 keeps far more precision than any fit has.
+#[derive(Debug, Clone, Copy, Default)]
+struct FaceFit {
+    t: Vec3,
+    b: Vec3,
+    k: [f32; 3],
+    corner_areas: [f32; 3],
+}
+
+/// Support radius of the smoothing kernel `(1 − d²/R²)²`, in root-mean-square 1-ring edge
+/// lengths (the mean of squares needs no square root and is within a few per cent of the
+/// mean length on the meshes tested).
+/// The kernel is close to a Gaussian of σ = 0.8 edge lengths but needs no `exp` and
+/// vanishes past the 1-ring.
+const SMOOTHING_RADIUS: f64 = 1.75;
+
+impl SurfaceMesh {
+    /// Runs `method` on this surface. Computes normals and areas on first use.
+    pub fn curvature(&self, method: CurvatureMethod) -> Curvature {
+        match method {
+            CurvatureMethod::Rusinkiewicz => {
+                let tensors = self.rusinkiewicz_tensors();
+                self.principal_from_tensors(&tensors)
+            }
+            CurvatureMethod::Smoothed => self.smoothed_curvature(),
+            CurvatureMethod::Meyer => self.meyer_curvature(),
+            CurvatureMethod::Taubin => {
+                let tensors = self.taubin_tensors();
+                self.principal_from_tensors(&tensors)
+            }
+        }
+    }
+
+    /// Every face's fit ([`SurfaceMesh::fit_faces`]), in face order.
+    fn face_fits(&self) -> Vec<FaceFit> {
+        let normals = &self.metric().normals;
+        let mut fits = vec![FaceFit::default(); self.faces.len()];
+        fits.par_chunks_mut(BATCH)
+            .zip(self.faces.par_chunks(BATCH))
+            .with_min_len(PARALLEL_MIN / BATCH)
+            .for_each(|(out, faces)| {
+                let mut batch = [&faces[0]; BATCH];
+                for (slot, face) in batch.iter_mut().zip(faces) {
+                    *slot = face;
+                }
+                let fitted = self.fit_faces(&batch[..faces.len()], normals).lanes();
+                out.copy_from_slice(&fitted[..out.len()]);
+            });
+        fits
+    }
+
+    /// Raw Rusinkiewicz 2004 per-vertex tensors, each in the frame
+    /// [`tangent_frame`] gives for the vertex normal.
+    fn rusinkiewicz_tensors(&self) -> Vec<[f64; 3]> {
+        let fits = self.face_fits();
+        let metric = self.metric();
+        par_map(self.vertex_count(), |v| {
+            let normal = metric.normals[v].as_dvec3();
+            let (u, w) = tangent_frame(normal);
+            let mut k = [0.0; 3];
+            let mut weight = 0.0;
+            for (f, c) in self.vertex_face_corners(v) {
+                let fit = &fits[f];
+                let a = f64::from(fit.corner_areas[c]);
+                let (t, b) = (fit.t.as_dvec3(), fit.b.as_dvec3());
+                let kf = reexpress(u, w, normal, t, b, t.cross(b), fit.k.map(f64::from));
+                k[0] += a * kf[0];
+                k[1] += a * kf[1];
+                k[2] += a * kf[2];
+                weight += a;
+            }
+            if weight > 0.0 {
+                k.map(|x| x / weight)
+            } else {
+                k
+            }
+        })
+    }
+
+    /// The default estimator. Per face, the fitted tensor becomes a world-space tensor; per
+    /// vertex these are accumulated with corner-area weights and transported into the
+    /// vertex's tangent plane ([`raw_world_tensors`](Self::raw_world_tensors)), then averaged
+    /// twice over the 1-ring (the vertex included; two passes give a 2-ring support, and one
+    /// leaves the noise test's cylinder at 46 % error) with weights `area_j · (1 − d²/R²)²`,
+    /// R = [`SMOOTHING_RADIUS`] × the vertex's RMS edge length. A neighbour whose normal
+    /// turns away by 90° or more lies across a crease or fold and is left out.
+    fn smoothed_curvature(&self) -> Curvature {
+        let metric = self.metric();
+        let n = self.vertex_count();
+        let normals = &metric.normals;
+        let raw = self.raw_world_tensors();
+        // The first pass also computes the weights, which the later passes reuse.
+        let mut weights = vec![0.0f32; self.neighbors.len()];
+        let mut tensors = vec![[0.0f32; 8]; n];
+        self.ring_chunks(&mut weights, &mut tensors)
+            .into_par_iter()
+            .for_each(|(vertices, ring_weights, out)| {
+                let base = self.neighbor_offsets[vertices.start] as usize;
+                for (v, out) in vertices.zip(out) {
+                    let span = self.neighbor_span(v);
+                    let ring_weights = &mut ring_weights[span.start - base..span.end - base];
+                    self.fill_smoothing_weights(metric, v, ring_weights);
+                    *out = self
+                        .smoothing_sum(metric, &raw, ring_weights, v)
+                        .mean_in_plane(normals[v]);
+                }
+            });
+        drop(raw);
+        // The second and last pass goes straight to principal curvatures.
+        Curvature::from_fn(n, self.scale, |v| {
+            let frame = Frame::new(normals[v]);
+            if frame.n == Vec3::ZERO {
+                return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
+            }
+            let [kuu, kuw, kww] = self
+                .smoothing_sum(metric, &tensors, &weights[self.neighbor_span(v)], v)
+                .read(&frame);
+            let k = [f64::from(kuu), f64::from(kuw), f64::from(kww)];
+            principal(
+                k,
+                frame.u.as_dvec3(),
+                frame.w.as_dvec3(),
+                frame.n.as_dvec3(),
+            )
+        })
+    }
+
+    /// Per-vertex Rusinkiewicz tensors as world tensors tangent to each vertex normal: the
+    /// corner-area-weighted mean of the incident faces' fits, each transported into the
+    /// vertex's plane ([`Transport`]'s correction, applied per corner since the receiving
+    /// normal is known).
+    ///
+    /// Face-major within chunks of vertices ([`SurfaceMesh::faces_touching`]), so no
+    /// per-face array is written: a chunk fits every face that touches it and adds it to
+    /// those of its corners the chunk owns. Faces spanning two chunks are fitted by both;
+    /// chunks are large, so on meshes in any locality-preserving order that is a few per cent
+    /// of the faces. Faces are fitted eight at a time ([`batch`]).
+    fn raw_world_tensors(&self) -> Vec<Sym> {
+        let metric = self.metric();
+        let normals = &metric.normals;
+        let n = self.vertex_count();
+        let mut raw = vec![[0.0f32; 8]; n];
+        let chunk_len = vertex_chunk_len(n);
+        raw.par_chunks_mut(chunk_len)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                let start = chunk * chunk_len;
+                let owned = start as u32..(start + out.len()) as u32;
+                // Written before the adds read them, so that fresh pages are not first mapped
+                // to the shared zero page and then copied on write (with a TLB shoot-down
+                // across threads: a third of this stage's time when measured).
+                out.fill([0.0; 8]);
+                let mut batch: [&[u32; 3]; BATCH] = [&[0; 3]; BATCH];
+                let mut len = 0;
+                for face in self.faces_touching(owned.clone()) {
+                    batch[len] = face;
+                    len += 1;
+                    if len == BATCH {
+                        self.accumulate_face_batch(&batch, normals, &owned, out);
+                        len = 0;
+                    }
+                }
+                if len > 0 {
+                    self.accumulate_face_batch(&batch[..len], normals, &owned, out);
+                }
+                for (v, tensor) in (start..).zip(out.iter_mut()) {
+                    let area = metric.point_areas[v] as f32;
+                    if area > 0.0 {
+                        *tensor = project(&scaled(tensor, 1.0 / area), normals[v]);
+                    }
+                }
+            });
+        raw
+    }
+
+    /// One smoothing step at `v`: its own and its 1-ring's world tensors with their
+    /// smoothing weights (`ring_weights`, aligned with [`SurfaceMesh::neighbors`]), summed
+    /// for reading in `v`'s plane.
+    #[inline(always)]
+    fn smoothing_sum(
+        &self,
+        metric: &Metric,
+        tensors: &[Sym],
+        ring_weights: &[f32],
+        v: usize,
+    ) -> Transport {
+        let mut sum = Transport::default();
+        sum.add_own(metric.point_areas[v] as f32, &tensors[v]);
+        for (&j, &w) in self.neighbors(v).iter().zip(ring_weights) {
+            let j = j as usize;
+            sum.add(w, &tensors[j], metric.normals[j]);
+        }
+        sum
+    }
+
+    /// Smoothing weight of each 1-ring neighbour of `v`, into `out` (aligned with
+    /// [`SurfaceMesh::neighbors`]): `area_j · (1 − d²/R²)²` within R = [`SMOOTHING_RADIUS`] ×
+    /// the ring's root-mean-square edge length, zero beyond it and across a fold (normals 90°
+    /// or more apart).
+    #[inline(always)]
+    fn fill_smoothing_weights(&self, metric: &Metric, v: usize, out: &mut [f32]) {
+        let normals = &metric.normals;
+        let ring = self.neighbors(v);
+        let p = self.positions[v];
+        // Squared lengths first (kept in `out`): their mean sets the radius, and needs no
+        // square root.
+        let mut sum_sq = 0.0;
+        for (slot, &j) in out.iter_mut().zip(ring) {
+            let d2 = self.positions[j as usize].distance_squared(p);
+            sum_sq += d2;
+            *slot = d2 as f32;
+        }
+        let radius_sq = SMOOTHING_RADIUS * SMOOTHING_RADIUS * sum_sq / ring.len().max(1) as f64;
+        if radius_sq <= 0.0 {
+            out.fill(0.0);
+            return;
+        }
+        let inv_radius_sq = (1.0 / radius_sq) as f32;
+        for (slot, &j) in out.iter_mut().zip(ring) {
+            let j = j as usize;
+            let falloff = 1.0 - *slot * inv_radius_sq;
+            *slot = if falloff > 0.0 && normals[j].dot(normals[v]) > 0.0 {
+                (metric.point_areas[j] * f64::from(falloff * falloff)) as f32
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// Splits per-edge data (aligned with the flat neighbour array) and per-vertex data into
+    /// chunks of whole vertices, so that parallel tasks own disjoint ranges of both.
+    fn ring_chunks<'a, E, V>(
+        &self,
+        mut per_edge: &'a mut [E],
+        mut per_vertex: &'a mut [V],
+    ) -> Vec<(std::ops::Range<usize>, &'a mut [E], &'a mut [V])> {
+        let vertex_count = self.vertex_count();
+        let mut chunks = Vec::new();
+        for start in (0..vertex_count).step_by(PARALLEL_MIN) {
+            let end = (start + PARALLEL_MIN).min(vertex_count);
+            let edges = (self.neighbor_offsets[end] - self.neighbor_offsets[start]) as usize;
+            let (edge_head, edge_tail) = std::mem::take(&mut per_edge).split_at_mut(edges);
+            let (vertex_head, vertex_tail) =
+                std::mem::take(&mut per_vertex).split_at_mut(end - start);
+            chunks.push((start..end, edge_head, vertex_head));
+            per_edge = edge_tail;
+            per_vertex = vertex_tail;
+        }
+        chunks
+    }
+
+    /// Taubin 1995: M = Σ w_ij κ_ij T_ij T_ijᵀ over the 1-ring, with κ_ij the normal
+    /// curvature along edge ij and w_ij the area of the faces on that edge; the principal
+    /// curvatures follow from M's tangent eigenvalues m1, m2 as k1 = 3m1 − m2, k2 = 3m2 − m1.
+    fn taubin_tensors(&self) -> Vec<[f64; 3]> {
+        let metric = self.metric();
+        let face_areas: Vec<f64> = self
+            .faces
+            .iter()
+            .map(|f| {
+                let p = f.map(|i| self.positions[i as usize]);
+                0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
+            })
+            .collect();
+        par_map(self.vertex_count(), |v| {
+            let normal = metric.normals[v].as_dvec3();
+            let (u, w) = tangent_frame(normal);
+            let p = self.positions[v];
+            let mut m = [0.0; 3];
+            let mut total = 0.0;
+            for &j in self.neighbors(v) {
+                let d = self.positions[j as usize] - p;
+                let len2 = d.length_squared();
+                let tangent = d - normal * normal.dot(d);
+                let Some(tangent) = tangent.try_normalize() else {
+                    continue;
+                };
+                let kappa = -2.0 * normal.dot(d) / len2;
+                // Weight: area of the faces sharing edge (v, j).
+                let weight: f64 = self
+                    .vertex_faces(v)
+                    .iter()
+                    .filter(|&&f| self.faces[f as usize].contains(&j))
+                    .map(|&f| face_areas[f as usize])
+                    .sum();
+                let (tu, tv) = (tangent.dot(u), tangent.dot(w));
+                m[0] += weight * kappa * tu * tu;
+                m[1] += weight * kappa * tu * tv;
+                m[2] += weight * kappa * tv * tv;
+                total += weight;
+            }
+            if total > 0.0 {
+                let (a, b, c) = (m[0] / total, m[1] / total, m[2] / total);
+                // Taubin's map from M's eigenvalues to curvatures is linear and keeps the
+                // eigenvectors: K = 4M − tr(M)·I restricted to the tangent plane.
+                let trace = a + c;
+                [4.0 * a - trace, 4.0 * b, 4.0 * c - trace]
+            } else {
+                [0.0; 3]
+            }
+        })
+    }
+
+    fn meyer_curvature(&self) -> Curvature {
+        let metric = self.metric();
+        let n = self.vertex_count();
+        let mut laplace = vec![DVec3::ZERO; n];
+        let mut angle_sum = vec![0.0f64; n];
+        for f in &self.faces {
+            let p = f.map(|i| self.positions[i as usize]);
+            for c in 0..3 {
+                let (a, b) = ((c + 1) % 3, (c + 2) % 3);
+                let ea = p[a] - p[c];
+                let eb = p[b] - p[c];
+                let cross = ea.cross(eb).length();
+                let dot = ea.dot(eb);
+                angle_sum[f[c] as usize] += cross.atan2(dot);
+                // The cotangent of the angle at c weights the opposite edge (a, b).
+                let cot = if cross > 0.0 { dot / cross } else { 0.0 };
+                let d = p[b] - p[a];
+                laplace[f[a] as usize] += cot * d;
+                laplace[f[b] as usize] -= cot * d;
+            }
+        }
+        let mean_and_gauss = |v: usize| {
+            let area = metric.point_areas[v];
+            if area <= 0.0 {
+                return (0.0, 0.0);
+            }
+            // Σ cot·(p_j − p_i) = 2A·Δp and Δp = −2H·n.
+            let h = -laplace[v].dot(metric.normals[v].as_dvec3()) / (4.0 * area);
+            let defect = if self.boundary[v] { PI } else { 2.0 * PI } - angle_sum[v];
+            (h, defect / area)
+        };
+        let mut out = Curvature::from_fn(n, self.scale, |v| {
+            let (h, kg) = mean_and_gauss(v);
+            let disc = (h * h - kg).max(0.0).sqrt();
+            (h + disc, h - disc, DVec3::ZERO, DVec3::ZERO)
+        });
+        // The angle defect is the Gaussian curvature even where it exceeds H² (where k1·k2
+        // of the clamped principal values would not be).
+        for (v, gauss) in out.gauss.iter_mut().enumerate() {
+            *gauss = finite_f32(mean_and_gauss(v).1 / (self.scale * self.scale));
+        }
+        out
+    }
+
+    /// Diagonalises each tangent tensor and converts to input units.
+    fn principal_from_tensors(&self, tensors: &[[f64; 3]]) -> Curvature {
+        let normals = &self.metric().normals;
+        Curvature::from_fn(tensors.len(), self.scale, |v| {
+            let normal = normals[v].as_dvec3();
+            if normal == DVec3::ZERO {
+                return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
+            }
+            let (u, w) = tangent_frame(normal);
+            principal(tensors[v], u, w, normal)
+        })
+    }
+}
+
+/// Eigen-decomposition of the tangent tensor `[a, b, c]` (frame `u`, `w`, normal `n`):
+/// `(k1, k2, d1, d2)` with k1 ≥ k2.
+#[inline]
+fn principal([a, b, c]: [f64; 3], u: DVec3, w: DVec3, n: DVec3) -> (f64, f64, DVec3, DVec3) {
+    let half_diff = 0.5 * (a - c);
+    // Plain sqrt, not `hypot`: the tensors are in normalised units, far from overflow, and
+    // libm's hypot would cost 5 % of the default estimator's time.
+    let radius = (half_diff * half_diff + b * b).sqrt();
+    let mid = 0.5 * (a + c);
+    let k1 = mid + radius;
+    // Eigenvector of [[a, b], [b, c]] for k1: (b, k1 − a) or (k1 − c, b), whichever is
+    // better conditioned; umbilic points (radius 0) take u.
+    let (x, y) = if a >= c { (k1 - c, b) } else { (b, k1 - a) };
+    let len = (x * x + y * y).sqrt();
+    // One division for the three components.
+    let d1 = if len > 0.0 {
+        (u * x + w * y) * (1.0 / len)
+    } else {
+        u
+    };
+    (k1, mid - radius, d1, n.cross(d1))
+}
+
+/// An orthonormal tangent frame `(u, v)` with `u × v = n`, from the normal alone (Duff et
+/// al. 2017), so frames are reproducible and need no neighbour.
+#[inline]
+fn tangent_frame(n: DVec3) -> (DVec3, DVec3) {
+    if n == DVec3::ZERO {
+        return (DVec3::X, DVec3::Y);
+    }
+    let sign = 1f64.copysign(n.z);
+    let a = -1.0 / (sign + n.z);
+    let b = n.x * n.y * a;
+    (
+        DVec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+        DVec3::new(b, sign + n.y * n.y * a, -n.y),
+    )
+}
+
+impl Curvature {
+    /// Fills every output from `principal(v) = (k1, k2, d1, d2)` in normalised units,
+    /// converting to input units (`scale`: the normalisation's length unit).
+    fn from_fn(
+        n: usize,
+        scale: f64,
+        principal: impl Fn(usize) -> (f64, f64, DVec3, DVec3) + Sync,
+    ) -> Self {
+        let inverse_scale = 1.0 / scale;
+        let mut out = Self {
+            k1: vec![0.0; n],
+            k2: vec![0.0; n],
+            mean: vec![0.0; n],
+            gauss: vec![0.0; n],
+            dir1: vec![Vec3::ZERO; n],
+            dir2: vec![Vec3::ZERO; n],
+        };
+        (
+            out.k1.par_iter_mut(),
+            out.k2.par_iter_mut(),
+            out.mean.par_iter_mut(),
+            out.gauss.par_iter_mut(),
+            out.dir1.par_iter_mut(),
+            out.dir2.par_iter_mut(),
+        )
+            .into_par_iter()
+            .with_min_len(PARALLEL_MIN)
+            .enumerate()
+            .for_each(|(v, (k1_out, k2_out, mean, gauss, dir1, dir2))| {
+                let (k1, k2, d1, d2) = principal(v);
+                let (k1, k2) = (k1 * inverse_scale, k2 * inverse_scale);
+                *k1_out = finite_f32(k1);
+                *k2_out = finite_f32(k2);
+                *mean = finite_f32(0.5 * (k1 + k2));
+                *gauss = finite_f32(k1 * k2);
+                *dir1 = d1.as_vec3();
+                *dir2 = d2.as_vec3();
+            });
+        out
+    }
+}
+
+/// Rounds to f32, saturating at the largest finite value instead of overflowing to infinity
+/// (curvature of a 1e-30-sized model can exceed f32 range).
+fn finite_f32(x: f64) -> f32 {
+    if x.is_nan() {
+        0.0
+    } else {
+        x.clamp(f32::MIN as f64, f32::MAX as f64) as f32
+    }
+}
+
+/// Re-expresses tensor `k` given in frame `(old_u, old_v)` with normal `old_n` in the frame
+/// `(new_u, new_v)` with normal `new_n`, rotating the new frame into the old tangent plane
+/// about the axis `new_n × old_n` (Rusinkiewicz 2004, section 3).
+#[inline(always)]
+fn reexpress(
+    new_u: DVec3,
+    new_v: DVec3,
+    new_n: DVec3,
+    old_u: DVec3,
+    old_v: DVec3,
+    old_n: DVec3,
+    k: [f64; 3],
+) -> [f64; 3] {
+    let (ru, rv) = rotate_into_plane(new_u, new_v, new_n, old_n);
+    let (u1, v1) = (ru.dot(old_u), ru.dot(old_v));
+    let (u2, v2) = (rv.dot(old_u), rv.dot(old_v));
+    [
+        k[0] * u1 * u1 + 2.0 * k[1] * u1 * v1 + k[2] * v1 * v1,
+        k[0] * u1 * u2 + k[1] * (u1 * v2 + v1 * u2) + k[2] * v1 * v2,
+        k[0] * u2 * u2 + 2.0 * k[1] * u2 * v2 + k[2] * v2 * v2,
+    ]
+}
+
+/// Rotates the tangent vectors `u`, `v` of normal `from` so that their normal becomes `to`.
+#[inline(always)]
+fn rotate_into_plane(u: DVec3, v: DVec3, from: DVec3, to: DVec3) -> (DVec3, DVec3) {
+    let cos = from.dot(to);
+    if cos <= -1.0 + 1e-12 {
+        return (-u, -v);
+    }
+    // Rodrigues' rotation specialised to tangent vectors: since u ⟂ from, only its
+    // component along `to` needs removing, along the bisector of the two normals.
+    let bisector = (from + to) / (1.0 + cos);
+    (u - bisector * u.dot(to), v - bisector * v.dot(to))
+}
+
+/// Symmetric 3×3 tensor in world coordinates, components `xx xy xz yy yz zz`, then two
+/// zero lanes: stored arrays of them load and accumulate as one `f32x8` each.
+type Sym = [f32; 8];
+
+/// A vertex's tangent frame in f32.
+struct Frame {
+    u: Vec3,
+    w: Vec3,
+    n: Vec3,
+}
+
+impl Frame {
+    /// The same frame as [`tangent_frame`], in f32.
+    #[inline(always)]
+    fn new(n: Vec3) -> Self {
+        if n == Vec3::ZERO {
+            return Frame {
+                u: Vec3::X,
+                w: Vec3::Y,
+                n,
+            };
+        }
+        let sign = 1f32.copysign(n.z);
+        let a = -1.0 / (sign + n.z);
+        let b = n.x * n.y * a;
+        Frame {
+            u: Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+            w: Vec3::new(b, sign + n.y * n.y * a, -n.y),
+            n,
+        }
+    }
+
+    /// The tangent tensor `[kuu, kuw, kww]` of the world tensor `m` in this frame.
+    #[inline(always)]
+    fn tangent(&self, m: &Sym) -> [f32; 3] {
+        let mu = sym_mul(m, self.u);
+        [
+            mu.dot(self.u),
+            mu.dot(self.w),
+            sym_mul(m, self.w).dot(self.w),
+        ]
+    }
+}
+
+/// `P m P` with `P = I − n nᵀ`: the part of `m` tangent to the plane of unit normal `n`
+/// (the same as embedding its tangent components in any frame of that plane).
+#[inline(always)]
+fn project(m: &Sym, n: Vec3) -> Sym {
+    let g = sym_mul(m, n);
+    let h = g - n * (0.5 * g.dot(n));
+    // m − n hᵀ − h nᵀ = m − n gᵀ − g nᵀ + (nᵀm n) n nᵀ.
+    [
+        m[0] - 2.0 * n.x * h.x,
+        m[1] - (n.x * h.y + h.x * n.y),
+        m[2] - (n.x * h.z + h.x * n.z),
+        m[3] - 2.0 * n.y * h.y,
+        m[4] - (n.y * h.z + h.y * n.z),
+        m[5] - 2.0 * n.z * h.z,
+        0.0,
+        0.0,
+    ]
+}
+
+/// `m · s`, all eight lanes at once. (Hot paths avoid `array::map`, which the compiler does
+/// not always inline: as a call it cost the default estimator 6 %.)
+#[inline(always)]
+fn scaled(m: &Sym, s: f32) -> Sym {
+    (f32x8::from(*m) * f32x8::splat(s)).to_array()
+}
+
+#[inline(always)]
+fn sym_mul(m: &Sym, x: Vec3) -> Vec3 {
+    Vec3::new(
+        m[0] * x.x + m[1] * x.y + m[2] * x.z,
+        m[1] * x.x + m[3] * x.y + m[4] * x.z,
+        m[2] * x.x + m[4] * x.y + m[5] * x.z,
+    )
+}
+
+/// A weighted sum of tangent tensors from nearby tangent planes, read out in a receiving
+/// tangent plane as if each had been rotated into it (Rusinkiewicz 2004, section 3), but
+/// without a rotation per neighbour.
+///
+/// A sender's tensor S (tangent to its normal m) read through the minimal rotation that takes
+/// the receiver's plane (normal n) to m gives, for tangent vectors x, y of the receiver,
+///
+/// `Q(x, y) = xᵀS y − [(y·m)(xᵀS n) + (x·m)(yᵀS n)] / (1 + n·m) + O(θ⁴)`,
+///
+/// θ being the angle between the normals (the dropped term is `(x·m)(y·m)(nᵀS n)/(1+n·m)²`,
+/// and `1/(1 + n·m) = ½ + O(θ²)` on a term that is already O(θ²)). Both remaining terms are
+/// linear in S and in m ⊗ S, so senders are summed as `A = Σ w S` and `C_k = Σ w m_k S`
+/// (24 floats) and the receiver's normal enters only at [`Transport::read`]:
+/// `M = A − ½(G + Gᵀ)` with row k of G = `C_k n`, and `Q(x, y) = xᵀM y / Σ w`. Plain
+/// projection (dropping the bracket) would shrink every neighbour by O(θ²), a bias of
+/// 0.06–0.3 % on the regular accuracy meshes; with it the result matches the per-neighbour
+/// rotation to four digits.
+#[derive(Default)]
+struct Transport {
+    a: f32x8,
+    c: [f32x8; 3],
+    weight: f32,
+}
+
+impl Transport {
+    /// Adds `weight ×` a sender: four 8-lane multiply-adds (two lanes idle).
+    #[inline(always)]
+    fn add(&mut self, weight: f32, tensor: &Sym, normal: Vec3) {
+        self.weight += weight;
+        let s = f32x8::from(*tensor);
+        self.a += s * f32x8::splat(weight);
+        self.c[0] += s * f32x8::splat(weight * normal.x);
+        self.c[1] += s * f32x8::splat(weight * normal.y);
+        self.c[2] += s * f32x8::splat(weight * normal.z);
+    }
+
+    /// Adds `weight ×` a tensor already tangent to the receiving plane (the receiver's own):
+    /// its correction `S·n` is zero, so it needs no `C` terms.
+    #[inline(always)]
+    fn add_own(&mut self, weight: f32, tensor: &Sym) {
+        self.weight += weight;
+        self.a += f32x8::from(*tensor) * f32x8::splat(weight);
+    }
+
+    /// The senders' sum read in the plane of unit normal `n`, still unnormalised and with
+    /// components along `n` (which tangent read-outs ignore).
+    #[inline(always)]
+    fn corrected(&self, n: Vec3) -> Sym {
+        let g = [
+            sym_mul(&self.c[0].to_array(), n),
+            sym_mul(&self.c[1].to_array(), n),
+            sym_mul(&self.c[2].to_array(), n),
+        ];
+        let a = self.a.to_array();
+        [
+            a[0] - g[0].x,
+            a[1] - 0.5 * (g[0].y + g[1].x),
+            a[2] - 0.5 * (g[0].z + g[2].x),
+            a[3] - g[1].y,
+            a[4] - 0.5 * (g[1].z + g[2].y),
+            a[5] - g[2].z,
+            0.0,
+            0.0,
+        ]
+    }
+
+    /// The tangent tensor `[kuu, kuw, kww]` in `frame`: the weighted mean of the senders.
+    #[inline(always)]
+    fn read(&self, frame: &Frame) -> [f32; 3] {
+        if self.weight <= 0.0 {
+            return [0.0; 3];
+        }
+        let inverse = 1.0 / self.weight;
+        let [kuu, kuw, kww] = frame.tangent(&self.corrected(frame.n));
+        [kuu * inverse, kuw * inverse, kww * inverse]
+    }
+
+    /// The weighted mean of the senders as a world tensor tangent to the unit normal `n`
+    /// (what [`read`](Self::read) gives, embedded back, without building a frame).
+    #[inline(always)]
+    fn mean_in_plane(&self, n: Vec3) -> Sym {
+        if self.weight <= 0.0 {
+            return [0.0; 8];
+        }
+        let inverse = 1.0 / self.weight;
+        scaled(&project(&self.corrected(n), n), inverse)
+    }
+}

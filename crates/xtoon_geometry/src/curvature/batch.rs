@@ -1,0 +1,397 @@
+//! The Rusinkiewicz face fit, eight faces at a time, and the default estimator's face stage.
+//!
+//! One face at a time the fit is about 250 dependent f64 operations, which as the default
+//! estimator's face stage would take 40 % of its time. Here lane `l` of every vector holds face
+//! `l` of a batch (structure of arrays), so each operation serves eight faces (two SSE
+//! instructions, or one where the build enables AVX). Precision: edges are differenced in f64
+//! (so a small face far from the origin keeps its shape) and the system is set up in f32,
+//! whose entries are sums of products without cancellation, accurate to 1e-7, while its
+//! right-hand side is already limited by the f32 normals' differences. The solve, where a
+//! sliver's conditioning amplifies rounding, is exact in f64 (trimesh2 2.13 takes a shortcut
+//! there that costs 8–26 % mean-curvature error on tori and ellipsoids). Every accuracy
+//! figure matches an all-f64 scalar fit to the digits the tests print.
+
+use std::ops::{Add, Mul, Range, Sub};
+
+use glam::Vec3;
+use wide::{CmpGt, CmpLe, f32x8, f64x4};
+
+use super::{FaceFit, Sym};
+use crate::mesh::SurfaceMesh;
+
+/// Faces per batch: the lanes of an `f32x8`.
+pub(super) const BATCH: usize = 8;
+
+/// Eight 3-vectors, one per lane.
+#[derive(Clone, Copy)]
+struct V3 {
+    x: f32x8,
+    y: f32x8,
+    z: f32x8,
+}
+
+impl V3 {
+    #[inline(always)]
+    fn gather(lanes: &[Vec3; BATCH]) -> Self {
+        let l = lanes;
+        Self {
+            x: f32x8::new([
+                l[0].x, l[1].x, l[2].x, l[3].x, l[4].x, l[5].x, l[6].x, l[7].x,
+            ]),
+            y: f32x8::new([
+                l[0].y, l[1].y, l[2].y, l[3].y, l[4].y, l[5].y, l[6].y, l[7].y,
+            ]),
+            z: f32x8::new([
+                l[0].z, l[1].z, l[2].z, l[3].z, l[4].z, l[5].z, l[6].z, l[7].z,
+            ]),
+        }
+    }
+
+    #[inline(always)]
+    fn dot(self, o: Self) -> f32x8 {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+
+    #[inline(always)]
+    fn cross(self, o: Self) -> Self {
+        Self {
+            x: self.y * o.z - self.z * o.y,
+            y: self.z * o.x - self.x * o.z,
+            z: self.x * o.y - self.y * o.x,
+        }
+    }
+
+    #[inline(always)]
+    fn scale(self, s: f32x8) -> Self {
+        Self {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+
+    #[inline(always)]
+    fn select(mask: f32x8, t: Self, f: Self) -> Self {
+        Self {
+            x: mask.blend(t.x, f.x),
+            y: mask.blend(t.y, f.y),
+            z: mask.blend(t.z, f.z),
+        }
+    }
+}
+
+impl Add for V3 {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self {
+            x: self.x + o.x,
+            y: self.y + o.y,
+            z: self.z + o.z,
+        }
+    }
+}
+
+impl Sub for V3 {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Self {
+            x: self.x - o.x,
+            y: self.y - o.y,
+            z: self.z - o.z,
+        }
+    }
+}
+
+impl Mul<f32x8> for V3 {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, s: f32x8) -> Self {
+        self.scale(s)
+    }
+}
+
+/// Eight symmetric 3×3 tensors, components `xx xy xz yy yz zz`.
+type Sym8 = [f32x8; 6];
+
+#[inline(always)]
+fn sym_mul(m: &Sym8, x: V3) -> V3 {
+    V3 {
+        x: m[0] * x.x + m[1] * x.y + m[2] * x.z,
+        y: m[1] * x.x + m[3] * x.y + m[4] * x.z,
+        z: m[2] * x.x + m[4] * x.y + m[5] * x.z,
+    }
+}
+
+/// Mixed Voronoi areas of the corners, lane by lane as
+/// [`mixed_corner_areas`](crate::mesh::mixed_corner_areas) (same branch order).
+#[inline(always)]
+fn mixed_corner_areas(l2: [f32x8; 3], area: f32x8) -> [f32x8; 3] {
+    let zero = f32x8::ZERO;
+    let w = [
+        l2[0] * (l2[1] + l2[2] - l2[0]),
+        l2[1] * (l2[2] + l2[0] - l2[1]),
+        l2[2] * (l2[0] + l2[1] - l2[2]),
+    ];
+    let obtuse = [w[0].cmp_le(zero), w[1].cmp_le(zero), w[2].cmp_le(zero)];
+    let half = area * f32x8::splat(0.5);
+    let quarter = area * f32x8::splat(0.25);
+    let s = half / (w[0] + w[1] + w[2]);
+    let voronoi = [s * (w[1] + w[2]), s * (w[2] + w[0]), s * (w[0] + w[1])];
+    [
+        obtuse[0].blend(half, (obtuse[1] | obtuse[2]).blend(quarter, voronoi[0])),
+        obtuse[0].blend(
+            quarter,
+            obtuse[1].blend(half, obtuse[2].blend(quarter, voronoi[1])),
+        ),
+        (obtuse[0] | obtuse[1]).blend(quarter, obtuse[2].blend(half, voronoi[2])),
+    ]
+}
+
+/// Solves four fits' normal equations `[[uu, uv, 0], [uv, uu + vv, uv], [0, uv, vv]]·k = rhs`
+/// exactly in f64 by the adjugate (one division), giving zero curvature where the system is
+/// singular (a degenerate face).
+#[inline(always)]
+fn solve_fit(uu: f64x4, uv: f64x4, vv: f64x4, rhs: [f64x4; 3]) -> [f64x4; 3] {
+    let (a, b, c, d, e) = (uu, uv, uu + vv, uv, vv);
+    let cofactor00 = c * e - d * d;
+    let det = a * cofactor00 - b * b * e;
+    let scale = a.max(c).max(e);
+    // Also false for NaN: such a face contributes nothing.
+    let well_conditioned = det
+        .abs()
+        .cmp_gt(f64x4::splat(1e-14) * scale * scale * scale);
+    let inverse = f64x4::ONE / det;
+    let (adj01, adj02, adj11, adj12, adj22) = (-b * e, b * d, a * e, -a * d, a * c - b * b);
+    let zero = f64x4::ZERO;
+    [
+        well_conditioned.blend(
+            (cofactor00 * rhs[0] + adj01 * rhs[1] + adj02 * rhs[2]) * inverse,
+            zero,
+        ),
+        well_conditioned.blend(
+            (adj01 * rhs[0] + adj11 * rhs[1] + adj12 * rhs[2]) * inverse,
+            zero,
+        ),
+        well_conditioned.blend(
+            (adj02 * rhs[0] + adj12 * rhs[1] + adj22 * rhs[2]) * inverse,
+            zero,
+        ),
+    ]
+}
+
+/// Eight lanes of f32 solved as two halves of four f64 lanes.
+#[inline(always)]
+fn solve_fit_f32(uu: f32x8, uv: f32x8, vv: f32x8, rhs: [f32x8; 3]) -> [f32x8; 3] {
+    #[inline(always)]
+    fn halves(x: f32x8) -> [f64x4; 2] {
+        let x = x.to_array();
+        let x = |i: usize| f64::from(x[i]);
+        [
+            f64x4::new([x(0), x(1), x(2), x(3)]),
+            f64x4::new([x(4), x(5), x(6), x(7)]),
+        ]
+    }
+    #[inline(always)]
+    fn joined([lo, hi]: [f64x4; 2]) -> f32x8 {
+        let (lo, hi) = (lo.to_array(), hi.to_array());
+        f32x8::new([
+            lo[0] as f32,
+            lo[1] as f32,
+            lo[2] as f32,
+            lo[3] as f32,
+            hi[0] as f32,
+            hi[1] as f32,
+            hi[2] as f32,
+            hi[3] as f32,
+        ])
+    }
+    let (uu, uv, vv) = (halves(uu), halves(uv), halves(vv));
+    let rhs = [halves(rhs[0]), halves(rhs[1]), halves(rhs[2])];
+    let lo = solve_fit(uu[0], uv[0], vv[0], [rhs[0][0], rhs[1][0], rhs[2][0]]);
+    let hi = solve_fit(uu[1], uv[1], vv[1], [rhs[0][1], rhs[1][1], rhs[2][1]]);
+    [
+        joined([lo[0], hi[0]]),
+        joined([lo[1], hi[1]]),
+        joined([lo[2], hi[2]]),
+    ]
+}
+
+/// Eight faces' fits (Rusinkiewicz 2004, section 3), lane by lane: the frame `(t, b)` with
+/// face normal `n`, the second fundamental form `k = [kuu, kuv, kvv]` in that frame, and the
+/// corners' mixed Voronoi areas. A degenerate face has zero `t`, `b`, `n` and `k` (its areas
+/// still count in its vertices').
+pub(super) struct FaceFits {
+    t: V3,
+    b: V3,
+    n: V3,
+    k: [f32x8; 3],
+    corner_areas: [f32x8; 3],
+}
+
+impl FaceFits {
+    /// Lane by lane as [`FaceFit`]s (each vector converted once).
+    #[inline(always)]
+    pub(super) fn lanes(&self) -> [FaceFit; BATCH] {
+        let [tx, ty, tz] = [self.t.x, self.t.y, self.t.z].map(f32x8::to_array);
+        let [bx, by, bz] = [self.b.x, self.b.y, self.b.z].map(f32x8::to_array);
+        let k = self.k.map(f32x8::to_array);
+        let areas = self.corner_areas.map(f32x8::to_array);
+        let mut fits = [FaceFit::default(); BATCH];
+        for (l, fit) in fits.iter_mut().enumerate() {
+            *fit = FaceFit {
+                t: Vec3::new(tx[l], ty[l], tz[l]),
+                b: Vec3::new(bx[l], by[l], bz[l]),
+                k: [k[0][l], k[1][l], k[2][l]],
+                corner_areas: [areas[0][l], areas[1][l], areas[2][l]],
+            };
+        }
+        fits
+    }
+}
+
+impl SurfaceMesh {
+    /// Fits the faces of `batch` (one to [`BATCH`]; unused lanes repeat the first face): the
+    /// normal equations of `[u v 0; 0 u v]·[kuu kuv kvv]ᵀ = [dn·t, dn·b]` over the three
+    /// edges, with `t` along edge 0 so that edge has `(u, v) = (|e0|, 0)`; edges and normal
+    /// differences each sum to zero around the face, which gives the third of each for free.
+    #[inline(always)]
+    pub(super) fn fit_faces(&self, batch: &[&[u32; 3]], normals: &[Vec3]) -> FaceFits {
+        debug_assert!(!batch.is_empty() && batch.len() <= BATCH);
+        let face = |l: usize| batch.get(l).copied().unwrap_or(batch[0]);
+        let mut edges = [[Vec3::ZERO; BATCH]; 2];
+        let mut normal_differences = [[Vec3::ZERO; BATCH]; 2];
+        for l in 0..BATCH {
+            let f = face(l);
+            let p = [
+                self.positions[f[0] as usize],
+                self.positions[f[1] as usize],
+                self.positions[f[2] as usize],
+            ];
+            let n = [
+                normals[f[0] as usize],
+                normals[f[1] as usize],
+                normals[f[2] as usize],
+            ];
+            // Edge i runs between the two corners other than i.
+            edges[0][l] = (p[2] - p[1]).as_vec3();
+            edges[1][l] = (p[0] - p[2]).as_vec3();
+            normal_differences[0][l] = n[2] - n[1];
+            normal_differences[1][l] = n[0] - n[2];
+        }
+        let (e0, e1) = (V3::gather(&edges[0]), V3::gather(&edges[1]));
+        let (dn0, dn1) = (
+            V3::gather(&normal_differences[0]),
+            V3::gather(&normal_differences[1]),
+        );
+
+        let len0_sq = e0.dot(e0);
+        let len0 = len0_sq.sqrt();
+        let cross = e0.cross(e1);
+        let cross_len = cross.dot(cross).sqrt();
+        let corner_areas = mixed_corner_areas(
+            [len0_sq, e1.dot(e1), (e0 + e1).dot(e0 + e1)],
+            cross_len * f32x8::splat(0.5),
+        );
+        let zero = f32x8::ZERO;
+        let valid = len0.cmp_gt(zero) & cross_len.cmp_gt(zero) & (len0 * cross_len).is_finite();
+        let one = f32x8::ONE;
+        let t = e0 * (one / len0);
+        let n = cross * (one / cross_len);
+        let b = n.cross(t);
+        let (u0, u1, v1) = (len0, e1.dot(t), e1.dot(b));
+        let (u2, v2) = (zero - u0 - u1, zero - v1);
+        let (dnu0, dnv0, dnu1, dnv1) = (dn0.dot(t), dn0.dot(b), dn1.dot(t), dn1.dot(b));
+        let (dnu2, dnv2) = (zero - dnu0 - dnu1, zero - dnv0 - dnv1);
+        let uu = u0 * u0 + u1 * u1 + u2 * u2;
+        let uv = u1 * v1 + u2 * v2;
+        let vv = v1 * v1 + v2 * v2;
+        let rhs = [
+            u0 * dnu0 + u1 * dnu1 + u2 * dnu2,
+            v1 * dnu1 + v2 * dnu2 + u0 * dnv0 + u1 * dnv1 + u2 * dnv2,
+            v1 * dnv1 + v2 * dnv2,
+        ];
+        let [kuu, kuv, kvv] = solve_fit_f32(uu, uv, vv, rhs);
+        // A degenerate face contributes nothing (its areas still count in the vertex's).
+        let none = V3 {
+            x: zero,
+            y: zero,
+            z: zero,
+        };
+        FaceFits {
+            t: V3::select(valid, t, none),
+            b: V3::select(valid, b, none),
+            n: V3::select(valid, n, none),
+            k: [kuu, kuv, kvv],
+            corner_areas,
+        }
+    }
+
+    /// Fits the faces of `batch` (one to [`BATCH`]) and adds, at each of their corners in
+    /// `owned`, the face's tensor transported into the corner's plane and weighted by its
+    /// mixed area, to `out[corner − owned.start]`.
+    #[inline(always)]
+    pub(super) fn accumulate_face_batch(
+        &self,
+        batch: &[&[u32; 3]],
+        normals: &[Vec3],
+        owned: &Range<u32>,
+        out: &mut [Sym],
+    ) {
+        let face = |l: usize| batch.get(l).copied().unwrap_or(batch[0]);
+        let FaceFits {
+            t,
+            b,
+            n,
+            k: [kuu, kuv, kvv],
+            corner_areas,
+        } = self.fit_faces(batch, normals);
+
+        // The face's world tensor kuu·t tᵀ + kuv·(t bᵀ + b tᵀ) + kvv·b bᵀ, as t pᵀ + b qᵀ.
+        let p = t * kuu + b * kuv;
+        let q = t * kuv + b * kvv;
+        let tensor: Sym8 = [
+            t.x * p.x + b.x * q.x,
+            t.x * p.y + b.x * q.y,
+            t.x * p.z + b.x * q.z,
+            t.y * p.y + b.y * q.y,
+            t.y * p.z + b.y * q.z,
+            t.z * p.z + b.z * q.z,
+        ];
+
+        let (zero, half) = (f32x8::ZERO, f32x8::splat(0.5));
+        for (corner, area) in corner_areas.iter().enumerate() {
+            if !batch.iter().any(|f| owned.contains(&f[corner])) {
+                continue;
+            }
+            let mut receivers = [Vec3::ZERO; BATCH];
+            for (l, receiver) in receivers.iter_mut().enumerate() {
+                *receiver = normals[face(l)[corner] as usize];
+            }
+            let receiver = V3::gather(&receivers);
+            // Read in the receiving vertex's plane (`Transport`): S − ½(m gᵀ + g mᵀ) with
+            // g = S·receiver and m the face normal.
+            let g = sym_mul(&tensor, receiver);
+            let m = n;
+            let weighted = f32x8::transpose([
+                (tensor[0] - m.x * g.x) * *area,
+                (tensor[1] - half * (m.x * g.y + g.x * m.y)) * *area,
+                (tensor[2] - half * (m.x * g.z + g.x * m.z)) * *area,
+                (tensor[3] - m.y * g.y) * *area,
+                (tensor[4] - half * (m.y * g.z + g.y * m.z)) * *area,
+                (tensor[5] - m.z * g.z) * *area,
+                zero,
+                zero,
+            ]);
+            // Transposed, lane l is face l's padded tensor: one 8-lane add per corner.
+            for (f, lane) in batch.iter().zip(weighted) {
+                let x = f[corner];
+                if owned.contains(&x) {
+                    let sum = &mut out[(x - owned.start) as usize];
+                    *sum = (f32x8::from(*sum) + lane).to_array();
+                }
+            }
+        }
+    }
+}
