@@ -1,5 +1,8 @@
 //! The built-in style components, one per style of the paper and of X-Toon, and the
 //! debug view.
+//!
+//! Each reflected type keeps `bevy_xtoon::style` as its type path: scenes name types by it,
+//! and it must not depend on which file of the module defines the type.
 
 use bevy::prelude::*;
 
@@ -41,6 +44,7 @@ macro_rules! style_common {
 /// Saliency highlight (eq. 4): n·l | reflection | saliency·(r·l). Highlights appear where
 /// the surface is salient. Needs saliency.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct SaliencyHighlight {
     /// Multiplied into the looked-up tone.
@@ -93,6 +97,7 @@ impl XToonStyle for SaliencyHighlight {
 /// Curvature silhouette (eq. 5): n·l | n·v | curvature·(n·v). Silhouettes thicken where
 /// the surface bends. Needs curvature.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct CurvatureSilhouette {
     /// Multiplied into the looked-up tone.
@@ -142,6 +147,7 @@ impl XToonStyle for CurvatureSilhouette {
 
 /// The screen-tone pattern of [`ScreenTone`].
 #[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Default, Debug, PartialEq, Clone)]
 pub enum TonePattern {
     /// Halftone dots ([`Preset::HalftoneDots`]).
@@ -155,6 +161,7 @@ pub enum TonePattern {
 
 /// Screen tone (eq. 6): screen x | screen y | tone level from lighting.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct ScreenTone {
     /// Multiplied into the looked-up tone.
@@ -213,6 +220,7 @@ impl XToonStyle for ScreenTone {
 
 /// Gradation tone: the screen-tone axes over gradient images instead of patterns.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct GradationTone {
     /// Multiplied into the looked-up tone.
@@ -265,6 +273,7 @@ impl XToonStyle for GradationTone {
 /// Out-focusing (eq. 7): n·l | depth D | (n·v)/D + D, alpha-blended so silhouettes thin
 /// out and blur with depth.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct OutFocusing {
     /// Multiplied into the looked-up tone.
@@ -323,6 +332,7 @@ impl XToonStyle for OutFocusing {
 
 /// Plain toon shading: a 1D ramp over n·l (Harris 2000).
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct PlainToon {
     /// Multiplied into the looked-up tone.
@@ -370,6 +380,7 @@ impl XToonStyle for PlainToon {
 
 /// How [`XToonDepth`] maps view depth to y.
 #[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Default, Debug, PartialEq, Clone)]
 pub enum DepthScale {
     /// X-Toon's level of abstraction, `log(z / near) / log(far / near)`.
@@ -381,6 +392,7 @@ pub enum DepthScale {
 
 /// X-Toon depth (level of abstraction): n·l | depth. Far objects lose detail.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct XToonDepth {
     /// Multiplied into the looked-up tone.
@@ -447,6 +459,7 @@ impl XToonStyle for XToonDepth {
 
 /// X-Toon backlight: n·l | (n·v)^r. A lit rim shows at silhouettes on the shadow side.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct XToonBacklight {
     /// Multiplied into the looked-up tone.
@@ -500,6 +513,7 @@ impl XToonStyle for XToonBacklight {
 
 /// X-Toon highlight: n·l | (r·v)^s. A highlight whose size the shininess s controls.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct XToonHighlight {
     /// Multiplied into the looked-up tone.
@@ -553,6 +567,7 @@ impl XToonStyle for XToonHighlight {
 
 /// Which quantity [`GeometryDebugView`] shows.
 #[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Default, Debug, PartialEq, Clone)]
 pub enum DebugQuantity {
     /// Normalised mean curvature (0.5 flat, above convex, below concave).
@@ -565,6 +580,7 @@ pub enum DebugQuantity {
 /// Shows curvature or saliency as a colour spectrum, blue (0) → red (1), as in the
 /// paper's fig. 9. Wins over a style on the same entity.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[type_path = "bevy_xtoon::style"]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 pub struct GeometryDebugView {
     /// The quantity to show.

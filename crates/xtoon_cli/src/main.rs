@@ -69,26 +69,27 @@ struct Cli {
 enum Command {
     /// Per-vertex curvature (and saliency) of a mesh file, as CSV
     ///
-    /// Per-vertex attributes of a mesh, one CSV row per vertex in the file's order.
+    /// One CSV row per vertex, in the file's order.
     #[command(override_usage = ANALYZE_USAGE)]
     Analyze(AnalyzeArgs),
-    /// Write the preset tone volumes as PNG files (the layout the loader reads); with
-    /// --sheets, also a contact sheet of each preset's slices
+    /// Write the preset tone volumes as PNG files (the layout the loader reads)
+    ///
+    /// With --sheets, also a contact sheet of each preset's slices.
     #[command(override_usage = PRESETS_USAGE)]
     Presets(PresetsArgs),
     /// Regenerate the accuracy/speed figures and charts
     ///
-    /// Regenerate the accuracy/speed figures and charts, and print their Markdown.
+    /// Writes them under --out-dir and prints their Markdown to stdout.
     #[command(override_usage = REPORT_USAGE)]
     Report(ReportArgs),
     /// Render a mesh file headless (Vulkan; lavapipe works) in one style
     ///
-    /// Render a mesh file headless (Vulkan; lavapipe works) in one style, after its
-    /// analysis has finished.
+    /// The picture is taken once the mesh's analysis has finished.
     #[command(override_usage = RENDER_USAGE)]
     Render(RenderArgs),
-    /// Write _CURVATURE and _SALIENCY vertex attributes into a GLB, so that apps using
-    /// xtoon_gltf_plugin() load them instead of analysing on load
+    /// Write _CURVATURE and _SALIENCY vertex attributes into a GLB
+    ///
+    /// Apps using xtoon_gltf_plugin() then load them instead of analysing on load.
     #[command(override_usage = BAKE_USAGE)]
     Bake(BakeArgs),
 }
@@ -100,15 +101,14 @@ enum Command {
 struct AnalyzeArgs {
     /// The mesh file: .obj, .ply (ascii/binary), .stl (ascii/binary), .gltf or .glb
     ///
-    /// The mesh file: .obj, .ply (ascii/binary), .stl (ascii/binary), .gltf or .glb. Rows
-    /// follow the file's vertices: OBJ `v` records, PLY vertex elements, STL facet corners
-    /// (3 per facet), glTF primitive vertices in scene order.
-    #[arg(value_name = "MESH")]
+    /// Rows follow the file's vertices: OBJ `v` records, PLY vertex elements, STL facet
+    /// corners (3 per facet), glTF primitive vertices in scene order.
+    #[arg(value_name = "MESH", verbatim_doc_comment)]
     mesh: Option<PathBuf>,
     /// Where to write the CSV (required)
     #[arg(short, long, value_name = "CSV")]
     out: Option<PathBuf>,
-    /// curvature, saliency or both (comma-separated); columns: k1,k2,mean,gauss[,saliency]
+    /// What to compute, comma-separated (curvature,saliency for both)
     // `Set`, not the `Append` a `Vec` gets by default, so that a second one is an error.
     #[arg(
         long,
@@ -127,7 +127,7 @@ struct AnalyzeArgs {
     saliency_mode: SaliencyModeArg,
     /// Print one JSON line of counts and timings to stdout:
     /// {"vertices":N,"faces":M,"seconds":{"load":..,"weld":..,"curvature":..[,"saliency":..]}}
-    #[arg(long)]
+    #[arg(long, verbatim_doc_comment)]
     timings: bool,
 }
 
@@ -349,7 +349,7 @@ fn run(args: Vec<OsString>) -> Result<(), CliError> {
                 .get(1)
                 .and_then(|name| name.to_str())
                 .filter(|name| command.find_subcommand(name).is_some());
-            return Err(usage(usage_message(&error, subcommand)));
+            return Err(usage(usage_message(&error, &args, subcommand)));
         }
     };
     match cli.command {
@@ -363,8 +363,9 @@ fn run(args: Vec<OsString>) -> Result<(), CliError> {
 }
 
 /// One line for a clap error (whose own rendering spans several lines with the usage),
-/// from the error's context. `subcommand` is the command being parsed, if known.
-fn usage_message(error: &clap::Error, subcommand: Option<&str>) -> String {
+/// from the error's context. `args` are those parsed, `subcommand` the command among them,
+/// if known.
+fn usage_message(error: &clap::Error, args: &[OsString], subcommand: Option<&str>) -> String {
     let strings = |kind| match error.get(kind) {
         Some(ContextValue::String(text)) => vec![text.clone()],
         Some(ContextValue::Strings(texts)) => texts.clone(),
@@ -376,6 +377,19 @@ fn usage_message(error: &clap::Error, subcommand: Option<&str>) -> String {
     // `--out <CSV>` or `--out=x`: the option itself.
     let arg = string(ContextKind::InvalidArg);
     let name = arg.split([' ', '=']).next().unwrap_or_default();
+    // Optional positionals show as `[NAME]`; the usage lines write `<NAME>`.
+    let name = match name.strip_prefix('[').and_then(|n| n.strip_suffix(']')) {
+        Some(inner) => format!("<{inner}>"),
+        None => name.to_string(),
+    };
+    // After `--` even `--out` is a (surplus) positional.
+    let is_option = arg.starts_with('-')
+        && arg != "-"
+        && !args
+            .iter()
+            .skip_while(|a| a.to_str() != Some("--"))
+            .skip(1)
+            .any(|a| a.to_str() == Some(arg.as_str()));
     let value = string(ContextKind::InvalidValue);
     let hint = strings(ContextKind::SuggestedArg)
         .into_iter()
@@ -388,7 +402,7 @@ fn usage_message(error: &clap::Error, subcommand: Option<&str>) -> String {
             "unknown command `{}`{hint}",
             string(ContextKind::InvalidSubcommand)
         ),
-        ErrorKind::UnknownArgument if arg.starts_with('-') && arg != "-" => match subcommand {
+        ErrorKind::UnknownArgument if is_option => match subcommand {
             Some(command) => format!("unknown option `{name}` for {command}{hint}"),
             None => format!("unknown option `{name}`{hint}"),
         },
