@@ -19,8 +19,8 @@ use bevy::{
     },
 };
 use bevy_xtoon::material::XToonMaterial;
-use xtoon_dev::render_capture::HeadlessRenderer;
 use criterion::{Criterion, criterion_group, criterion_main};
+use xtoon_dev::render_capture::HeadlessRenderer;
 
 /// Objects per scene (override with `XTOON_BENCH_OBJECTS`).
 const OBJECTS: usize = 100;

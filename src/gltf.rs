@@ -39,9 +39,9 @@ pub fn xtoon_gltf_plugin() -> GltfPlugin {
 /// Whether `plugin` loads every baked attribute.
 pub fn has_xtoon_attributes(plugin: &GltfPlugin) -> bool {
     let attributes = &plugin.custom_vertex_attributes;
-    Quantity::ALL.into_iter().all(|q| {
-        attributes.get(gltf_loader_key(q)).map(|a| a.id) == Some(vertex_attribute(q).id)
-    })
+    Quantity::ALL
+        .into_iter()
+        .all(|q| attributes.get(gltf_loader_key(q)).map(|a| a.id) == Some(vertex_attribute(q).id))
 }
 
 #[cfg(test)]

@@ -173,11 +173,19 @@ fn the_higher_priority_wins_on_one_entity() {
         .id();
     app.update();
     let applied = app.world().get::<AppliedStyle>(entity).expect("styled");
-    assert_eq!(applied.style(), "Tinted", "priority 50 beats the built-in 4");
+    assert_eq!(
+        applied.style(),
+        "Tinted",
+        "priority 50 beats the built-in 4"
+    );
     app.world_mut().entity_mut(entity).remove::<Tinted>();
     app.update();
     let applied = app.world().get::<AppliedStyle>(entity).expect("styled");
-    assert_eq!(applied.style(), "PlainToon", "removing the winner falls back");
+    assert_eq!(
+        applied.style(),
+        "PlainToon",
+        "removing the winner falls back"
+    );
 }
 
 /// One of many distinct style types, to pass the 15 members of Bevy's `AnyOf`.

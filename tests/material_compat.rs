@@ -13,11 +13,9 @@ use bevy::{
     prelude::*,
     render::view::Msaa,
 };
-use bevy_xtoon::{
-    material::{XToonMaterial, ZAxis},
-};
-use xtoon_dev::render_capture::CapturedFrame;
+use bevy_xtoon::material::{XToonMaterial, ZAxis};
 use render::*;
+use xtoon_dev::render_capture::CapturedFrame;
 
 const SIZE: u32 = 96;
 

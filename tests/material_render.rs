@@ -8,8 +8,8 @@ use bevy_xtoon::material::{
     AxisRemap, DepthRange, LightCombine, XToonMaterial, YAxis, ZAxis,
     cpu_mirror::{LightSample, point_attenuation},
 };
-use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer};
 use render::*;
+use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer};
 
 const SIZE: u32 = 96;
 

@@ -16,8 +16,8 @@ use bevy::{
     shader::{ShaderCache, ShaderCacheError, ShaderCacheSource, ShaderDefVal, ValidateShader},
 };
 use bevy_xtoon::material::{XTOON_FUNCTIONS_WGSL, XToonMaterialPlugin};
-use xtoon_dev::render_capture::headless_plugins;
 use naga::valid::{Capabilities, ValidationFlags, Validator};
+use xtoon_dev::render_capture::headless_plugins;
 
 /// Drops `#define_import_path` and other preprocessor lines, which plain
 /// WGSL does not know.

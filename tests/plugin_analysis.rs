@@ -54,8 +54,14 @@ fn saliency_style_gets_attributes_matching_direct_analysis() {
     let saliency = scalar_attribute(&app, &handle, ATTRIBUTE_SALIENCY).expect("saliency inserted");
     let curvature =
         scalar_attribute(&app, &handle, ATTRIBUTE_CURVATURE).expect("curvature comes with it");
-    assert_eq!(Some(saliency.clone()), expected.get(Quantity::Saliency).map(<[f32]>::to_vec));
-    assert_eq!(Some(curvature), expected.get(Quantity::Curvature).map(<[f32]>::to_vec));
+    assert_eq!(
+        Some(saliency.clone()),
+        expected.get(Quantity::Saliency).map(<[f32]>::to_vec)
+    );
+    assert_eq!(
+        Some(curvature),
+        expected.get(Quantity::Curvature).map(<[f32]>::to_vec)
+    );
     assert_eq!(saliency.len(), torus.positions.len());
     assert!(saliency.iter().all(|s| (0.0..=1.0).contains(s)));
     let spread = saliency.iter().fold(0.0f32, |m, &s| m.max(s))
@@ -193,7 +199,10 @@ fn modified_mesh_is_analyzed_again() {
         &AnalysisOptions::default(),
     )
     .expect("valid torus");
-    assert_eq!(Some(after.clone()), expected.get(Quantity::Curvature).map(<[f32]>::to_vec));
+    assert_eq!(
+        Some(after.clone()),
+        expected.get(Quantity::Curvature).map(<[f32]>::to_vec)
+    );
     let largest_change = before
         .iter()
         .zip(&after)
@@ -414,7 +423,10 @@ fn mesh_without_indices_is_analyzed_as_a_triangle_soup() {
         &AnalysisOptions::default(),
     )
     .expect("valid soup");
-    assert_eq!(Some(curvature), expected.get(Quantity::Curvature).map(<[f32]>::to_vec));
+    assert_eq!(
+        Some(curvature),
+        expected.get(Quantity::Curvature).map(<[f32]>::to_vec)
+    );
 }
 
 #[test]

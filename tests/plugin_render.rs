@@ -11,8 +11,8 @@ use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::AnalysisStats;
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::material::XToonMaterial;
-use xtoon_dev::render_capture::{CaptureError, HeadlessRenderer};
 use bevy_xtoon::style::{DebugQuantity, GeometryDebugView, ToneVolumeLibrary};
+use xtoon_dev::render_capture::{CaptureError, HeadlessRenderer};
 
 const SIZE: u32 = 96;
 

@@ -100,14 +100,7 @@ fn every_style_maps_to_its_axes_and_preset() {
         }
     }
     /// A style, its x, y and z axis codes, its preset (`None`: the spectrum) and needs.
-    type Case = (
-        Facts,
-        u32,
-        u32,
-        u32,
-        Option<Preset>,
-        GeometryNeeds,
-    );
+    type Case = (Facts, u32, u32, u32, Option<Preset>, GeometryNeeds);
     let cases: Vec<Case> = vec![
         (
             facts(SaliencyHighlight::default(), &volume),
@@ -126,10 +119,13 @@ fn every_style_maps_to_its_axes_and_preset() {
             GeometryNeeds::CURVATURE,
         ),
         (
-            facts(ScreenTone {
-                pattern: TonePattern::CrossHatching,
-                ..default()
-            }, &volume),
+            facts(
+                ScreenTone {
+                    pattern: TonePattern::CrossHatching,
+                    ..default()
+                },
+                &volume,
+            ),
             codes::X_SCREEN_X,
             codes::Y_SCREEN_Y,
             codes::Z_TONE_LEVEL,
@@ -204,10 +200,7 @@ fn every_style_maps_to_its_axes_and_preset() {
         assert_eq!(style.needs, needs, "{}", style.name);
         match preset {
             Some(preset) => assert_eq!(style.volume_source, VolumeSource::Preset(preset)),
-            None => assert!(matches!(
-                style.volume_source,
-                VolumeSource::Spectrum { .. }
-            )),
+            None => assert!(matches!(style.volume_source, VolumeSource::Spectrum { .. })),
         }
     }
     let highlight = XToonHighlight {

@@ -65,7 +65,7 @@ pub enum AnalysisError {
     /// Positions are not `Float32x3`.
     #[error("vertex positions are not Float32x3")]
     PositionFormat,
-    /// The mesh was created without [`RenderAssetUsages::MAIN_WORLD`], so its vertex data
+    /// The mesh was created without [`RenderAssetUsages::MAIN_WORLD`](bevy::asset::RenderAssetUsages::MAIN_WORLD), so its vertex data
     /// is not (or will not stay) readable on the CPU.
     #[error(
         "the mesh's RenderAssetUsages lack MAIN_WORLD, so its vertex data leaves the main world \
@@ -89,7 +89,6 @@ pub enum AnalysisError {
     #[error("the analysis panicked")]
     Panicked,
 }
-
 
 impl From<AnalyzeError> for AnalysisError {
     fn from(error: AnalyzeError) -> Self {
@@ -181,4 +180,3 @@ pub enum AnalysisStatus {
     /// The last attempt failed.
     Failed(AnalysisError),
 }
-

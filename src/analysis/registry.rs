@@ -9,8 +9,8 @@ use bevy::ecs::entity::EntityHashMap;
 use bevy::platform::collections::{HashMap, HashSet};
 use bevy::prelude::*;
 
-use super::{AnalysisError, AnalysisSettings, AnalysisStatus, GeometryAttributes, GeometryNeeds};
 use super::settings::default_analysis_threads;
+use super::{AnalysisError, AnalysisSettings, AnalysisStatus, GeometryAttributes, GeometryNeeds};
 use crate::background::BackgroundJob;
 use crate::quantity::Quantity;
 
@@ -221,4 +221,3 @@ impl MeshAnalysisRegistry {
         Ok(Some(pool))
     }
 }
-

@@ -16,8 +16,8 @@ use super::{
     MeshAnalysisMessage, MeshAnalysisRegistry, RequestMeshAnalysis,
 };
 use crate::background::{BackgroundJob, JobPoll};
-use xtoon_geometry::analyze_geometry_cancellable;
 use crate::quantity::{Quantity, present_in, vertex_attribute};
+use xtoon_geometry::analyze_geometry_cancellable;
 
 /// Cancels in-flight work; counts it.
 pub(super) fn cancel(entry: &mut MeshEntry, stats: &mut AnalysisStats) {

@@ -13,7 +13,7 @@ pub struct AnalysisSettings {
     /// How geometry is computed.
     pub options: AnalysisOptions,
     /// Analyse meshes as soon as a style that needs geometry draws them. When off, only
-    /// meshes named in a [`RequestMeshAnalysis`] message are analysed.
+    /// meshes named in a [`RequestMeshAnalysis`](super::RequestMeshAnalysis) message are analysed.
     pub automatic: bool,
     /// Main-thread time per frame spent copying mesh data for analysis tasks (all meshes
     /// together; at least one chunk of 4 096 elements per frame is always copied).
@@ -47,4 +47,3 @@ pub fn default_analysis_threads() -> usize {
         .saturating_sub(1)
         .max(1)
 }
-

@@ -644,4 +644,3 @@ impl XToonStyle for GeometryDebugView {
         }
     }
 }
-

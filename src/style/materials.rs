@@ -94,7 +94,6 @@ impl StyleMaterials {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,15 +4,15 @@
 //!
 //! | Component              | Axes (x · y · z)                      | Tone volume preset            | Needs     |
 //! |------------------------|---------------------------------------|-------------------------------|-----------|
-//! | [`SaliencyHighlight`]  | n·l · reflection · saliency·(r·l)     | [`Preset::SaliencyHighlight`] | saliency  |
-//! | [`CurvatureSilhouette`]| n·l · n·v · curvature·(n·v)           | [`Preset::CurvatureSilhouette`]| curvature |
+//! | [`SaliencyHighlight`]  | n·l · reflection · saliency·(r·l)     | [`Preset::SaliencyHighlight`](crate::volume::Preset::SaliencyHighlight) | saliency  |
+//! | [`CurvatureSilhouette`]| n·l · n·v · curvature·(n·v)           | [`Preset::CurvatureSilhouette`](crate::volume::Preset::CurvatureSilhouette)| curvature |
 //! | [`ScreenTone`]         | screen x · screen y · tone level      | dots / lines / hatching       | —         |
-//! | [`GradationTone`]      | screen x · screen y · tone level      | [`Preset::Gradation`]         | —         |
-//! | [`OutFocusing`]        | n·l · depth · (n·v)/D + D             | [`Preset::OutFocus`]          | —         |
-//! | [`PlainToon`]          | n·l                                   | [`Preset::ToonRamp`]          | —         |
-//! | [`XToonDepth`]         | n·l · depth                           | [`Preset::XToonDepth`]        | —         |
-//! | [`XToonBacklight`]     | n·l · (n·v)^r                         | [`Preset::XToonBacklight`]    | —         |
-//! | [`XToonHighlight`]     | n·l · (r·v)^s                         | [`Preset::XToonHighlight`]    | —         |
+//! | [`GradationTone`]      | screen x · screen y · tone level      | [`Preset::Gradation`](crate::volume::Preset::Gradation)         | —         |
+//! | [`OutFocusing`]        | n·l · depth · (n·v)/D + D             | [`Preset::OutFocus`](crate::volume::Preset::OutFocus)          | —         |
+//! | [`PlainToon`]          | n·l                                   | [`Preset::ToonRamp`](crate::volume::Preset::ToonRamp)          | —         |
+//! | [`XToonDepth`]         | n·l · depth                           | [`Preset::XToonDepth`](crate::volume::Preset::XToonDepth)        | —         |
+//! | [`XToonBacklight`]     | n·l · (n·v)^r                         | [`Preset::XToonBacklight`](crate::volume::Preset::XToonBacklight)    | —         |
+//! | [`XToonHighlight`]     | n·l · (r·v)^s                         | [`Preset::XToonHighlight`](crate::volume::Preset::XToonHighlight)    | —         |
 //! | [`GeometryDebugView`]  | n·l · — · curvature or saliency       | colour spectrum               | its quantity |
 //!
 //! Every style has a `base_color` and an optional `tone_volume`; `None` uses the preset,
@@ -32,7 +32,6 @@
 //! - Styles that produce equal materials share one [`XToonMaterial`] asset.
 //! - Only change detection and messages drive the systems: with nothing changed, a frame
 //!   costs a change-tick check per styled entity (see `docs/plugin.md`).
-
 
 //!
 //! # Styles of your own
@@ -103,8 +102,8 @@ pub use components::{
     XToonHighlight,
 };
 pub use materials::{MaterialKey, StyleMaterials};
-pub use registry::{StylePreset, StyleRegistry, StyleSources, XToonStyleAppExt};
 pub(crate) use registry::register_builtin_styles;
+pub use registry::{StylePreset, StyleRegistry, StyleSources, XToonStyleAppExt};
 pub(crate) use resolve::sync_styles;
 pub use volumes::{ToneVolumeLibrary, VolumeSource, spectrum};
 pub(crate) use volumes::{finish_tone_volumes, tone_volumes_building};
@@ -171,4 +170,3 @@ impl AppliedStyle {
 /// The entity's `StandardMaterial` from before it was styled, restored when unstyled.
 #[derive(Component, Clone, Debug)]
 pub struct StashedStandardMaterial(pub Handle<StandardMaterial>);
-

@@ -155,9 +155,7 @@ pub struct StyleSources {
 impl StyleSources {
     /// The winning style's name, material and needs; `None` when the entity has no style.
     pub fn winner(&self) -> Option<(&'static str, &Handle<XToonMaterial>, GeometryNeeds)> {
-        self.entries
-            .first()
-            .map(|e| (e.name, &e.material, e.needs))
+        self.entries.first().map(|e| (e.name, &e.material, e.needs))
     }
 
     /// Whether the entity has a style.
@@ -305,7 +303,7 @@ fn collect_style<S: XToonStyle>(
             commands.entity(entity).try_insert(sources);
             continue;
         };
-        if sources.entries.iter().any(|e| *e == entry) {
+        if sources.entries.contains(&entry) {
             continue;
         }
         sources.set(entry);

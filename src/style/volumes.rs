@@ -138,4 +138,3 @@ pub(crate) fn finish_tone_volumes(
 pub(crate) fn tone_volumes_building(library: Res<ToneVolumeLibrary>) -> bool {
     library.is_building()
 }
-

@@ -43,8 +43,8 @@ pub use file::SliceLayout;
 pub use loader::{ToneVolumeLoader, ToneVolumeLoaderSettings, ToneVolumePlugin};
 pub use presets::{Preset, write_preset_sheets, write_presets};
 
-use bevy::color::Srgba;
 use bevy::asset::RenderAssetUsages;
+use bevy::color::Srgba;
 use bevy::image::{Image, ImageAddressMode, ImageFilterMode, ImageSampler, ImageSamplerDescriptor};
 use bevy::math::{Vec3, Vec4};
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};

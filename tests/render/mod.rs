@@ -32,11 +32,9 @@ use bevy::{
         view::Msaa,
     },
 };
-use bevy_xtoon::{
-    material::{
-        XToonMaterial, XToonMaterialUniform,
-        cpu_mirror::{self, Fragment, LightSample},
-    },
+use bevy_xtoon::material::{
+    XToonMaterial, XToonMaterialUniform,
+    cpu_mirror::{self, Fragment, LightSample},
 };
 use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer};
 

@@ -14,9 +14,9 @@ use std::path::{Path, PathBuf};
 
 use std::collections::HashMap;
 
-use std::borrow::Cow;
 use gltf::json::Value;
 use gltf::json::serialize::to_vec;
+use std::borrow::Cow;
 
 use xtoon_geometry::io::MeshLoadError;
 use xtoon_geometry::io::gltf::GltfFile;
@@ -245,7 +245,10 @@ pub fn bake_gltf_with(
                 }
                 mode => Err(SkipReason::Mode(format!("{mode:?}"))),
             };
-            let written = outcome.as_ref().map(GeometryAttributes::computed).map_err(Clone::clone);
+            let written = outcome
+                .as_ref()
+                .map(GeometryAttributes::computed)
+                .map_err(Clone::clone);
             if let Ok(attributes) = outcome {
                 results.push((mesh.index(), primitive.index(), attributes));
             }

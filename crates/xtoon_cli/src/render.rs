@@ -49,4 +49,3 @@ pub fn render_mesh_file(
     })
     .map_err(|e| format!("{}: {e}", mesh_path.display()))
 }
-

@@ -11,13 +11,13 @@ use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::{AnalysisOptions, GeometryNeeds, MeshAnalysisMessage, analyze_geometry};
-use bevy_xtoon::gltf::xtoon_gltf_plugin;
-use bevy_xtoon::quantity::Quantity;
-use xtoon_cli::bake::{BakeError, SkipReason, bake_gltf};
 use bevy_xtoon::geometry::shapes;
+use bevy_xtoon::gltf::xtoon_gltf_plugin;
 use bevy_xtoon::material::{ATTRIBUTE_CURVATURE, ATTRIBUTE_SALIENCY};
+use bevy_xtoon::quantity::Quantity;
 use bevy_xtoon::style::SaliencyHighlight;
 use plugin_support::*;
+use xtoon_cli::bake::{BakeError, SkipReason, bake_gltf};
 
 /// A fresh directory under the target dir's temp area.
 fn temp_dir(name: &str) -> PathBuf {
@@ -435,7 +435,10 @@ fn bake_accepts_and_rejects_what_the_mesh_reader_does() {
 
     // A POSITION accessor index past the accessor list: the validator itself would index
     // out of bounds; both tools must name the file instead.
-    let out_of_range = text.replace(r#""POSITION": 0}, "indices""#, r#""POSITION": 7}, "indices""#);
+    let out_of_range = text.replace(
+        r#""POSITION": 0}, "indices""#,
+        r#""POSITION": 7}, "indices""#,
+    );
     assert_ne!(out_of_range, text);
     std::fs::write(&input, &out_of_range).expect("write");
     assert!(xtoon_geometry::io::load_mesh(&input).is_err());

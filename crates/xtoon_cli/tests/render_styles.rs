@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 
 use bevy::math::{Mat4, UVec2, Vec2, Vec3};
 use bevy_xtoon::geometry::shapes;
-use xtoon_dev::render_capture::HeadlessRenderer;
-use xtoon_cli::report::styles::{CAMERA_EYE, render_style_picture};
 use bevy_xtoon::style::StylePreset;
+use xtoon_cli::report::styles::{CAMERA_EYE, render_style_picture};
+use xtoon_dev::render_capture::HeadlessRenderer;
 use xtoon_dev::showcase::{CameraStart, OrbitCamera, style_preset, style_presets};
 
 const SIDE: u32 = 320;

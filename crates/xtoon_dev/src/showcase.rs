@@ -18,7 +18,9 @@ use bevy_xtoon::analysis::MeshAnalysisRegistry;
 use bevy_xtoon::geometry::SurfaceMesh;
 use bevy_xtoon::gltf::xtoon_gltf_plugin;
 use bevy_xtoon::material::XToonMaterial;
-use bevy_xtoon::style::{AppliedStyle, StylePreset, StyleRegistry, StyleSources, ToneVolumeLibrary};
+use bevy_xtoon::style::{
+    AppliedStyle, StylePreset, StyleRegistry, StyleSources, ToneVolumeLibrary,
+};
 
 use crate::render_capture::{CaptureError, HeadlessRenderer};
 
@@ -301,8 +303,7 @@ pub fn render_still(
 /// Meshes with a style component that has not been applied yet (its material waits for a
 /// tone volume, or the style systems have not run).
 fn unstyled_meshes(world: &mut World) -> usize {
-    let mut query = world
-        .query_filtered::<&StyleSources, (With<Mesh3d>, Without<AppliedStyle>)>();
+    let mut query = world.query_filtered::<&StyleSources, (With<Mesh3d>, Without<AppliedStyle>)>();
     query.iter(world).filter(|s| !s.is_empty()).count()
 }
 

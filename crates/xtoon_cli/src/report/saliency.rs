@@ -18,7 +18,9 @@ use glam::Vec3;
 use plotters::prelude::*;
 
 use bevy_xtoon::geometry::shapes::{Surface, Tessellation, tessellate};
-use bevy_xtoon::geometry::{CurvatureMethod, SaliencyMode, SaliencyOptions, SurfaceMesh, mesh_saliency};
+use bevy_xtoon::geometry::{
+    CurvatureMethod, SaliencyMode, SaliencyOptions, SurfaceMesh, mesh_saliency,
+};
 
 /// The fast-mode qualities charted.
 pub const CELLS_PER_SIGMA: [f64; 5] = [1.0, 1.5, 2.0, 3.0, 4.0];
