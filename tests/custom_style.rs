@@ -6,9 +6,7 @@ mod plugin_support;
 
 use std::time::{Duration, Instant};
 
-use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::prelude::*;
-use bevy::render::view::Msaa;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::{AnalysisStats, GeometryNeeds};
 use bevy_xtoon::geometry::shapes;
@@ -18,7 +16,19 @@ use bevy_xtoon::style::{
 };
 use bevy_xtoon::volume::{Preset, ToneVolume};
 use plugin_support::*;
-use xtoon_dev::render_capture::{CaptureError, HeadlessRenderer};
+use xtoon_dev::render_capture::HeadlessRenderer;
+
+/// The tone-volume accessors every style here shares.
+macro_rules! tone_volume_field {
+    () => {
+        fn tone_volume(&self) -> Option<&Handle<Image>> {
+            self.tone_volume.as_ref()
+        }
+        fn set_tone_volume(&mut self, volume: Option<Handle<Image>>) {
+            self.tone_volume = volume;
+        }
+    };
+}
 
 /// A flat tint over whatever tone volume it is given; needs curvature so that the test can
 /// see its needs reach the analysis.
@@ -41,12 +51,7 @@ impl XToonStyle for Tinted {
     fn volume_source(&self) -> VolumeSource {
         VolumeSource::Preset(Preset::ToonRamp)
     }
-    fn tone_volume(&self) -> Option<&Handle<Image>> {
-        self.tone_volume.as_ref()
-    }
-    fn set_tone_volume(&mut self, volume: Option<Handle<Image>>) {
-        self.tone_volume = volume;
-    }
+    tone_volume_field!();
     fn material(&self, tone_volume: Handle<Image>) -> XToonMaterial {
         XToonMaterial {
             base_color: self.color,
@@ -70,18 +75,11 @@ const SIZE: u32 = 64;
 
 #[test]
 fn a_style_defined_outside_the_crate_is_registered_and_rendered() {
-    let mut renderer = match HeadlessRenderer::with_setup(|app| {
+    let Some(mut renderer) = HeadlessRenderer::for_test("the custom style render", |app| {
         app.add_plugins(XToonPlugin::default())
             .register_xtoon_style::<Tinted>();
-    }) {
-        Ok(renderer) => renderer,
-        Err(CaptureError::NoAdapter(reason))
-            if std::env::var("XTOON_REQUIRE_GPU").map_or(true, |v| v != "1") =>
-        {
-            eprintln!("note: no graphics adapter ({reason}); skipping the custom style render");
-            return;
-        }
-        Err(error) => panic!("renderer: {error}"),
+    }) else {
+        return;
     };
     let registry = renderer.world_mut().resource::<StyleRegistry>();
     let preset = registry
@@ -92,17 +90,7 @@ fn a_style_defined_outside_the_crate_is_registered_and_rendered() {
     assert!(registry.preset("toon").is_some());
 
     let target = renderer.add_render_target(SIZE, SIZE);
-    renderer.world_mut().spawn((
-        Camera3d::default(),
-        Camera {
-            clear_color: ClearColorConfig::Custom(Color::NONE),
-            ..default()
-        },
-        HeadlessRenderer::target(&target),
-        Transform::from_xyz(0.0, 0.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-        Msaa::Off,
-        Tonemapping::None,
-    ));
+    renderer.spawn_plain_camera(&target, Vec3::new(0.0, 0.0, 4.0));
     let white = ToneVolume::new(1, 1, 1, vec![[255, 255, 255, 255]])
         .expect("a one-texel volume")
         .to_image();
@@ -143,19 +131,13 @@ fn a_style_defined_outside_the_crate_is_registered_and_rendered() {
 
     let frame = renderer.capture(&target).expect("rendered");
     let mut covered = 0;
-    for y in 0..SIZE {
-        for x in 0..SIZE {
-            let [r, g, b, a] = frame.pixel(x, y).expect("pixel");
-            if a < 250 {
-                continue;
-            }
-            covered += 1;
-            assert!(
-                r < 8 && g > 247 && b < 8,
-                "a white volume under a green tint draws green, got {:?} at ({x}, {y})",
-                [r, g, b, a]
-            );
-        }
+    for (x, y, [r, g, b, a]) in frame.opaque_pixels() {
+        covered += 1;
+        assert!(
+            r < 8 && g > 247 && b < 8,
+            "a white volume under a green tint draws green, got {:?} at ({x}, {y})",
+            [r, g, b, a]
+        );
     }
     assert!(covered > 500, "the sphere covers the view ({covered} px)");
     let corner = frame.pixel(0, 0).expect("pixel");
@@ -204,12 +186,7 @@ impl<const N: u8> XToonStyle for Numbered<N> {
     fn volume_source(&self) -> VolumeSource {
         VolumeSource::Preset(Preset::ToonRamp)
     }
-    fn tone_volume(&self) -> Option<&Handle<Image>> {
-        self.tone_volume.as_ref()
-    }
-    fn set_tone_volume(&mut self, volume: Option<Handle<Image>>) {
-        self.tone_volume = volume;
-    }
+    tone_volume_field!();
     fn material(&self, tone_volume: Handle<Image>) -> XToonMaterial {
         XToonMaterial {
             ambient: f32::from(N) / 32.0,

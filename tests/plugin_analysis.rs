@@ -9,7 +9,7 @@ use bevy::asset::RenderAssetUsages;
 use bevy::mesh::{Indices, PrimitiveTopology};
 use bevy::prelude::*;
 use bevy_xtoon::analysis::{
-    AnalysisError, AnalysisOptions, AnalysisSettings, AnalysisStatus, GeometryNeeds,
+    AnalysisError, AnalysisOptions, AnalysisSettings, AnalysisStatus, AnalyzeError, GeometryNeeds,
     MeshAnalysisMessage, MeshAnalysisRegistry, RequestMeshAnalysis, analyze_geometry,
 };
 use bevy_xtoon::geometry::{GeometryError, shapes};
@@ -357,10 +357,9 @@ fn bad_meshes_fail_with_a_message_and_others_are_unaffected() {
     }));
     assert!(matches!(
         failed(&app, nan.id()),
-        Some(AnalysisError::Geometry(GeometryError::NonFinitePosition {
-            vertex: 5,
-            ..
-        }))
+        Some(AnalysisError::Analyze(AnalyzeError::Geometry(
+            GeometryError::NonFinitePosition { vertex: 5, .. }
+        )))
     ));
     assert_eq!(
         failed(&app, lines.id()),
@@ -372,10 +371,9 @@ fn bad_meshes_fail_with_a_message_and_others_are_unaffected() {
     );
     assert!(matches!(
         failed(&app, bad_index.id()),
-        Some(AnalysisError::Geometry(GeometryError::IndexOutOfRange {
-            index: 7,
-            ..
-        }))
+        Some(AnalysisError::Analyze(AnalyzeError::Geometry(
+            GeometryError::IndexOutOfRange { index: 7, .. }
+        )))
     ));
     assert_eq!(
         failed(&app, render_only.id()),

@@ -4,31 +4,22 @@
 
 use std::time::{Duration, Instant};
 
-use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::prelude::*;
-use bevy::render::view::Msaa;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::AnalysisStats;
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::material::XToonMaterial;
 use bevy_xtoon::style::{DebugQuantity, GeometryDebugView, ToneVolumeLibrary};
-use xtoon_dev::render_capture::{CaptureError, HeadlessRenderer};
+use xtoon_dev::render_capture::HeadlessRenderer;
 
 const SIZE: u32 = 96;
 
 #[test]
 fn debug_view_renders_the_analyzed_curvature() {
-    let mut renderer = match HeadlessRenderer::with_setup(|app| {
+    let Some(mut renderer) = HeadlessRenderer::for_test("the plugin render test", |app| {
         app.add_plugins(XToonPlugin::default());
-    }) {
-        Ok(renderer) => renderer,
-        Err(CaptureError::NoAdapter(reason))
-            if std::env::var("XTOON_REQUIRE_GPU").map_or(true, |v| v != "1") =>
-        {
-            eprintln!("note: no graphics adapter ({reason}); skipping the plugin render test");
-            return;
-        }
-        Err(error) => panic!("renderer: {error}"),
+    }) else {
+        return;
     };
     assert!(
         renderer
@@ -38,17 +29,7 @@ fn debug_view_renders_the_analyzed_curvature() {
         "the material plugin is added with the renderer"
     );
     let target = renderer.add_render_target(SIZE, SIZE);
-    renderer.world_mut().spawn((
-        Camera3d::default(),
-        Camera {
-            clear_color: ClearColorConfig::Custom(Color::NONE),
-            ..default()
-        },
-        HeadlessRenderer::target(&target),
-        Transform::from_xyz(0.0, 0.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-        Msaa::Off,
-        Tonemapping::None,
-    ));
+    renderer.spawn_plain_camera(&target, Vec3::new(0.0, 0.0, 4.0));
     let torus = shapes::torus(1.0, 0.4, 96, 48);
     let mesh = Mesh::new(
         bevy::mesh::PrimitiveTopology::TriangleList,
@@ -107,24 +88,18 @@ fn debug_view_renders_the_analyzed_curvature() {
     let mut reddish = 0;
     let mut greenish = 0;
     let mut covered = 0;
-    for y in 0..SIZE {
-        for x in 0..SIZE {
-            let [r, g, b, a] = frame.pixel(x, y).expect("pixel");
-            if a < 250 {
-                continue;
-            }
-            covered += 1;
-            assert!(
-                b < 80,
-                "the spectrum above 0.5 has no blue: {:?}",
-                [r, g, b, a]
-            );
-            if r > 200 && g < 140 {
-                reddish += 1;
-            }
-            if g > 200 && r < 200 {
-                greenish += 1;
-            }
+    for (_, _, [r, g, b, a]) in frame.opaque_pixels() {
+        covered += 1;
+        assert!(
+            b < 80,
+            "the spectrum above 0.5 has no blue: {:?}",
+            [r, g, b, a]
+        );
+        if r > 200 && g < 140 {
+            reddish += 1;
+        }
+        if g > 200 && r < 200 {
+            greenish += 1;
         }
     }
     eprintln!("covered {covered}, reddish {reddish}, greenish {greenish}");

@@ -49,8 +49,7 @@ pub use registry::MeshAnalysisRegistry;
 pub(crate) use scheduler::run_analysis;
 pub use settings::{AnalysisSettings, default_analysis_threads};
 pub use xtoon_geometry::{
-    AnalysisOptions, AnalyzeError, GeometryAttributes, GeometryError, GeometryNeeds, SaliencyError,
-    analyze_geometry,
+    AnalysisOptions, AnalyzeError, GeometryAttributes, GeometryNeeds, analyze_geometry,
 };
 
 /// Why a mesh could not be analysed.
@@ -73,31 +72,16 @@ pub enum AnalysisError {
          attributes into the file (`xtoon bake`)"
     )]
     MainWorldDataNotKept,
-    /// The geometry itself is unusable (NaN positions, no triangles, bad indices, …).
+    /// The geometry cannot be analysed (NaN positions, no triangles, bad indices, invalid
+    /// saliency options), or the work was cancelled.
     #[error(transparent)]
-    Geometry(#[from] GeometryError),
-    /// Saliency could not be computed (invalid options).
-    #[error(transparent)]
-    Saliency(#[from] SaliencyError),
-    /// The work was cancelled before it finished.
-    #[error("the analysis was cancelled")]
-    Cancelled,
+    Analyze(#[from] AnalyzeError),
     /// The worker thread pool could not be created.
     #[error("could not start the analysis thread pool: {0}")]
     ThreadPool(String),
     /// The analysis panicked (a bug in bevy_xtoon: please report it with the mesh).
     #[error("the analysis panicked")]
     Panicked,
-}
-
-impl From<AnalyzeError> for AnalysisError {
-    fn from(error: AnalyzeError) -> Self {
-        match error {
-            AnalyzeError::Geometry(error) => AnalysisError::Geometry(error),
-            AnalyzeError::Saliency(error) => AnalysisError::Saliency(error),
-            AnalyzeError::Cancelled => AnalysisError::Cancelled,
-        }
-    }
 }
 
 /// Asks for a mesh to be analysed whatever styles draw it (the only way when

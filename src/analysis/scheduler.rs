@@ -12,8 +12,8 @@ use bevy::prelude::*;
 
 use super::registry::{MeshEntry, Phase, Preparing, RunningTask, SNAPSHOT_CHUNK, Snapshot};
 use super::{
-    AnalysisError, AnalysisSettings, AnalysisStats, GeometryAttributes, GeometryNeeds,
-    MeshAnalysisMessage, MeshAnalysisRegistry, RequestMeshAnalysis,
+    AnalysisError, AnalysisSettings, AnalysisStats, AnalyzeError, GeometryAttributes,
+    GeometryNeeds, MeshAnalysisMessage, MeshAnalysisRegistry, RequestMeshAnalysis,
 };
 use crate::background::{BackgroundJob, JobPoll};
 use crate::quantity::{Quantity, present_in, vertex_attribute};
@@ -190,37 +190,10 @@ fn evaluate(
     // Restart with everything missing (a running task for fewer needs is superseded).
     cancel(entry, stats);
     registry.busy.remove(&id);
-    if !mesh.asset_usage.contains(RenderAssetUsages::MAIN_WORLD) {
-        fail(
-            id,
-            entry,
-            AnalysisError::MainWorldDataNotKept,
-            messages,
-            stats,
-        );
-        return;
-    }
-    if let Err(error) = check_mesh(mesh) {
-        fail(id, entry, error, messages, stats);
-        return;
-    }
-    let vertex_count = match mesh.try_attribute(Mesh::ATTRIBUTE_POSITION) {
-        Ok(values) => values.len(),
-        Err(_) => {
-            fail(id, entry, AnalysisError::NoPositions, messages, stats);
-            return;
-        }
-    };
-    let index_count = match mesh.try_indices_option() {
-        Ok(indices) => indices.map(Indices::len),
-        Err(_) => {
-            fail(
-                id,
-                entry,
-                AnalysisError::MainWorldDataNotKept,
-                messages,
-                stats,
-            );
+    let (vertex_count, index_count) = match snapshot_sizes(mesh) {
+        Ok(sizes) => sizes,
+        Err(error) => {
+            fail(id, entry, error, messages, stats);
             return;
         }
     };
@@ -260,19 +233,29 @@ fn evaluate(
     registry.busy.insert(id);
 }
 
-fn check_mesh(mesh: &Mesh) -> Result<(), AnalysisError> {
+/// The vertex and index counts a snapshot of `mesh` copies, once it is known that the mesh
+/// can be analysed at all.
+fn snapshot_sizes(mesh: &Mesh) -> Result<(usize, Option<usize>), AnalysisError> {
+    if !mesh.asset_usage.contains(RenderAssetUsages::MAIN_WORLD) {
+        return Err(AnalysisError::MainWorldDataNotKept);
+    }
     let topology = mesh.primitive_topology();
     if topology != PrimitiveTopology::TriangleList {
         return Err(AnalysisError::Topology(topology));
     }
-    match mesh.try_attribute(Mesh::ATTRIBUTE_POSITION) {
-        Ok(VertexAttributeValues::Float32x3(_)) => Ok(()),
-        Ok(_) => Err(AnalysisError::PositionFormat),
-        Err(bevy::mesh::MeshAccessError::NotFound) => Err(AnalysisError::NoPositions),
+    let vertex_count = match mesh.try_attribute(Mesh::ATTRIBUTE_POSITION) {
+        Ok(VertexAttributeValues::Float32x3(positions)) => positions.len(),
+        Ok(_) => return Err(AnalysisError::PositionFormat),
+        Err(bevy::mesh::MeshAccessError::NotFound) => return Err(AnalysisError::NoPositions),
         Err(bevy::mesh::MeshAccessError::ExtractedToRenderWorld) => {
-            Err(AnalysisError::MainWorldDataNotKept)
+            return Err(AnalysisError::MainWorldDataNotKept);
         }
-    }
+    };
+    let index_count = mesh
+        .try_indices_option()
+        .map_err(|_| AnalysisError::MainWorldDataNotKept)?
+        .map(Indices::len);
+    Ok((vertex_count, index_count))
 }
 
 /// Copies a chunk of every snapshot within the frame budget, spawns tasks for complete
@@ -385,7 +368,7 @@ fn advance(
                             stats,
                         );
                     }
-                    Err(AnalysisError::Cancelled) => {}
+                    Err(AnalysisError::Analyze(AnalyzeError::Cancelled)) => {}
                     Err(error) => fail(id, entry, error, messages, stats),
                 }
             }
@@ -540,7 +523,7 @@ fn spawn_task(
             &options,
             &flag,
         )
-        .map_err(AnalysisError::from);
+        .map_err(AnalysisError::Analyze);
         (result, start.elapsed())
     };
     let task = BackgroundJob::spawn_on(pool.as_deref(), work);

@@ -5,7 +5,7 @@ use std::path::Path;
 use bevy::prelude::*;
 use bevy_xtoon::style::StylePreset;
 use bevy_xtoon::volume::ToneVolume;
-use xtoon_dev::showcase::{CameraStart, load_mesh_file, render_still, spawn_sun};
+use xtoon_dev::showcase::{CameraStart, StillError, load_mesh_file, render_still, spawn_sun};
 
 /// Where `xtoon render` (and the README pictures) look at the normalised mesh from.
 pub const RENDER_EYE: Vec3 = Vec3::new(0.0, 0.35, 3.1);
@@ -29,6 +29,20 @@ pub fn render_mesh_file(
         ),
         None => None,
     };
+    render_styled_mesh(mesh, style, volume, size, out)
+        .map_err(|e| format!("{}: {e}", mesh_path.display()))
+}
+
+/// Renders `mesh` in `style` (with `volume` replacing its tone volume when given) in the
+/// `xtoon render` scene, from [`RENDER_EYE`] under the examples' sun, after its analysis has
+/// finished, and saves the PNG at `out`.
+pub fn render_styled_mesh(
+    mesh: Mesh,
+    style: &StylePreset,
+    volume: Option<Image>,
+    size: UVec2,
+    out: &Path,
+) -> Result<(), StillError> {
     let camera = CameraStart {
         eye: RENDER_EYE,
         target: Vec3::ZERO,
@@ -47,5 +61,4 @@ pub fn render_mesh_file(
             },
         );
     })
-    .map_err(|e| format!("{}: {e}", mesh_path.display()))
 }

@@ -10,7 +10,9 @@ use bevy::gltf::GltfAssetLabel;
 use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_xtoon::XToonPlugin;
-use bevy_xtoon::analysis::{AnalysisOptions, GeometryNeeds, MeshAnalysisMessage, analyze_geometry};
+use bevy_xtoon::analysis::{
+    AnalysisOptions, GeometryAttributes, GeometryNeeds, MeshAnalysisMessage, analyze_geometry,
+};
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::gltf::xtoon_gltf_plugin;
 use bevy_xtoon::material::{ATTRIBUTE_CURVATURE, ATTRIBUTE_SALIENCY};
@@ -97,6 +99,26 @@ fn write_input(dir: &Path, surface: &shapes::TestSurface) -> PathBuf {
     path
 }
 
+/// A directory holding the test torus as `model.gltf` and baked as `baked.glb`.
+fn baked_torus(name: &str) -> (PathBuf, shapes::TestSurface) {
+    let dir = temp_dir(name);
+    let torus = shapes::torus(1.0, 0.4, 40, 20);
+    let input = write_input(&dir, &torus);
+    bake_gltf(&input, &dir.join("baked.glb")).expect("bakes");
+    (dir, torus)
+}
+
+/// What `xtoon bake` writes for `surface`: every quantity with the default options.
+fn analyzed(surface: &shapes::TestSurface) -> GeometryAttributes {
+    analyze_geometry(
+        &surface.positions,
+        Some(&surface.indices),
+        GeometryNeeds::ALL,
+        &AnalysisOptions::default(),
+    )
+    .expect("valid surface")
+}
+
 fn read_scalar(
     primitive: &gltf::Primitive<'_>,
     buffers: &[gltf::buffer::Data],
@@ -155,13 +177,7 @@ fn bake_writes_a_self_contained_glb_with_the_attributes() {
         .primitives()
         .next()
         .expect("prim");
-    let expected = analyze_geometry(
-        &torus.positions,
-        Some(&torus.indices),
-        GeometryNeeds::ALL,
-        &AnalysisOptions::default(),
-    )
-    .expect("valid torus");
+    let expected = analyzed(&torus);
     assert_eq!(
         read_scalar(&primitive, &buffers, "_CURVATURE"),
         expected.get(Quantity::Curvature).map(<[f32]>::to_vec)
@@ -273,10 +289,7 @@ fn load_styled(app: &mut App, file: &str) -> Handle<Mesh> {
 
 #[test]
 fn baked_gltf_loads_its_attributes_and_starts_no_task() {
-    let dir = temp_dir("bake_load");
-    let torus = shapes::torus(1.0, 0.4, 40, 20);
-    let input = write_input(&dir, &torus);
-    bake_gltf(&input, &dir.join("baked.glb")).expect("bakes");
+    let (dir, torus) = baked_torus("bake_load");
 
     let mut app = gltf_app(&dir);
     let baked = load_styled(&mut app, "baked.glb");
@@ -295,13 +308,7 @@ fn baked_gltf_loads_its_attributes_and_starts_no_task() {
             ..
         }]
     ));
-    let expected = analyze_geometry(
-        &torus.positions,
-        Some(&torus.indices),
-        GeometryNeeds::ALL,
-        &AnalysisOptions::default(),
-    )
-    .expect("valid torus");
+    let expected = analyzed(&torus);
     // The loader gives a mesh without normals flat ones by duplicating its vertices, so
     // compare per position.
     let loaded = app
@@ -340,10 +347,7 @@ fn baked_gltf_loads_its_attributes_and_starts_no_task() {
 
 #[test]
 fn style_on_a_gltf_scene_root_styles_its_meshes_when_they_spawn() {
-    let dir = temp_dir("bake_scene");
-    let torus = shapes::torus(1.0, 0.4, 40, 20);
-    let input = write_input(&dir, &torus);
-    bake_gltf(&input, &dir.join("baked.glb")).expect("bakes");
+    let (dir, _) = baked_torus("bake_scene");
     let mut app = gltf_app(&dir);
     // Spawning a world asset copies components by reflection; headless apps without the
     // transform, visibility and PBR plugins lack these registrations.
@@ -414,9 +418,8 @@ fn style_on_a_gltf_scene_root_styles_its_meshes_when_they_spawn() {
 #[test]
 fn bake_accepts_and_rejects_what_the_mesh_reader_does() {
     let dir = temp_dir("bake_shared_reader");
+    let input = write_input(&dir, &shapes::torus(1.0, 0.4, 12, 6));
     let out = dir.join("out.glb");
-    let torus = shapes::torus(1.0, 0.4, 12, 6);
-    let input = write_input(&dir, &torus);
     let text = std::fs::read_to_string(&input).expect("read");
 
     // POSITION without min/max: required by the spec, omitted by exporters, not needed.

@@ -15,6 +15,7 @@ use std::{
 use bevy::{
     app::{PluginGroupBuilder, TerminalCtrlCHandlerPlugin},
     camera::RenderTarget,
+    core_pipeline::tonemapping::Tonemapping,
     log::LogPlugin,
     prelude::*,
     render::{
@@ -25,7 +26,10 @@ use bevy::{
             CachedPipelineState, PipelineCache, PollType, TextureFormat, TextureUsages,
         },
         renderer::{RenderAdapterInfo, RenderDevice},
-        view::screenshot::{Screenshot, ScreenshotCaptured},
+        view::{
+            Msaa,
+            screenshot::{Screenshot, ScreenshotCaptured},
+        },
     },
     shader::ShaderCacheError,
     window::ExitCondition,
@@ -168,6 +172,43 @@ impl HeadlessRenderer {
         }));
         let app = finished.map_err(|payload| CaptureError::NoAdapter(panic_text(&*payload)))?;
         Ok(HeadlessRenderer { app })
+    }
+
+    /// [`HeadlessRenderer::with_setup`] for a test: without an adapter it prints a note and
+    /// gives `None`, unless `XTOON_REQUIRE_GPU=1` (set in CI), where that is a failure.
+    ///
+    /// # Panics
+    /// When the renderer cannot be built for another reason, or without an adapter under
+    /// `XTOON_REQUIRE_GPU=1`.
+    pub fn for_test(test: &str, setup: impl FnOnce(&mut App)) -> Option<Self> {
+        match Self::with_setup(setup) {
+            Ok(renderer) => Some(renderer),
+            Err(CaptureError::NoAdapter(reason))
+                if std::env::var("XTOON_REQUIRE_GPU").map_or(true, |v| v != "1") =>
+            {
+                eprintln!("note: no graphics adapter ({reason}); skipping {test}");
+                None
+            }
+            Err(error) => panic!("{test}: renderer: {error}"),
+        }
+    }
+
+    /// Spawns a camera at `eye` looking at the origin that renders into `target` exactly as
+    /// the shader computes it: transparent clear colour, no MSAA, no tonemapping.
+    pub fn spawn_plain_camera(&mut self, target: &Handle<Image>, eye: Vec3) -> Entity {
+        self.world_mut()
+            .spawn((
+                Camera3d::default(),
+                Camera {
+                    clear_color: ClearColorConfig::Custom(Color::NONE),
+                    ..default()
+                },
+                Self::target(target),
+                Transform::from_translation(eye).looking_at(Vec3::ZERO, Vec3::Y),
+                Msaa::Off,
+                Tonemapping::None,
+            ))
+            .id()
     }
 
     /// The adapter in use, e.g. `"llvmpipe (LLVM 15.0.6, 256 bits)"`.
@@ -342,6 +383,21 @@ impl CapturedFrame {
             return None;
         }
         self.pixels.get((y * self.width + x) as usize).copied()
+    }
+
+    /// Every pixel as `(x, y, rgba)`, row by row.
+    pub fn pixels(&self) -> impl Iterator<Item = (u32, u32, [u8; 4])> + '_ {
+        let width = self.width.max(1);
+        self.pixels
+            .iter()
+            .enumerate()
+            .map(move |(i, p)| (i as u32 % width, i as u32 / width, *p))
+    }
+
+    /// The pixels drawn fully opaque (alpha ≥ 250 of 255), as `(x, y, rgba)`: what a
+    /// mesh covers when the camera clears to transparent.
+    pub fn opaque_pixels(&self) -> impl Iterator<Item = (u32, u32, [u8; 4])> + '_ {
+        self.pixels().filter(|(_, _, p)| p[3] >= 250)
     }
 
     /// Writes the frame as an RGBA PNG.

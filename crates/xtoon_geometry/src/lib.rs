@@ -19,6 +19,7 @@
 //! assert!((mean[100] - 0.5).abs() < 0.01); // a sphere of radius r has H = 1/r
 //! ```
 
+pub mod compare;
 mod curvature;
 #[cfg(feature = "io")]
 pub mod io;

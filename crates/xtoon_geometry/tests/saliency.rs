@@ -9,6 +9,7 @@ use shared_meshes::{shared_mesh_files, shared_meshes_dir};
 use std::path::{Path, PathBuf};
 
 use glam::{DVec3, Quat, Vec3};
+use xtoon_geometry::compare::{spearman, top_fraction_iou};
 use xtoon_geometry::shapes::{Surface, Tessellation, TestSurface, tessellate};
 use xtoon_geometry::{
     CurvatureMethod, SaliencyBoundingBox, SaliencyCurvature, SaliencyError, SaliencyMode,
@@ -128,62 +129,6 @@ fn max_abs_difference(a: &[f32], b: &[f64]) -> f64 {
         .map(|(&x, &y)| (x as f64 - y).abs())
         .fold(0.0, f64::max)
 }
-
-// ---------------------------------------------------------------------------------------
-// Agreement measures
-
-fn ranks(values: &[f32]) -> Vec<f64> {
-    let mut order: Vec<usize> = (0..values.len()).collect();
-    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
-    let mut ranks = vec![0.0; values.len()];
-    let mut i = 0;
-    while i < order.len() {
-        let mut j = i;
-        while j + 1 < order.len() && values[order[j + 1]] == values[order[i]] {
-            j += 1;
-        }
-        for &k in &order[i..=j] {
-            ranks[k] = (i + j) as f64 / 2.0;
-        }
-        i = j + 1;
-    }
-    ranks
-}
-
-/// Spearman rank correlation (Pearson correlation of the tie-averaged ranks).
-fn spearman(a: &[f32], b: &[f32]) -> f64 {
-    let (ra, rb) = (ranks(a), ranks(b));
-    let n = a.len() as f64;
-    let (ma, mb) = (ra.iter().sum::<f64>() / n, rb.iter().sum::<f64>() / n);
-    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
-    for (x, y) in ra.iter().zip(&rb) {
-        ab += (x - ma) * (y - mb);
-        aa += (x - ma) * (x - ma);
-        bb += (y - mb) * (y - mb);
-    }
-    ab / (aa * bb).sqrt()
-}
-
-/// Intersection over union of the `fraction` most salient vertices of each.
-fn top_iou(a: &[f32], b: &[f32], fraction: f64) -> f64 {
-    let k = (a.len() as f64 * fraction).ceil() as usize;
-    let top = |v: &[f32]| {
-        let mut order: Vec<usize> = (0..v.len()).collect();
-        order.sort_by(|&x, &y| v[y].total_cmp(&v[x]));
-        let mut chosen = vec![false; v.len()];
-        for &i in &order[..k] {
-            chosen[i] = true;
-        }
-        chosen
-    };
-    let (ta, tb) = (top(a), top(b));
-    let both = ta.iter().zip(&tb).filter(|(x, y)| **x && **y).count();
-    let either = ta.iter().zip(&tb).filter(|(x, y)| **x || **y).count();
-    both as f64 / either as f64
-}
-
-// ---------------------------------------------------------------------------------------
-// Test meshes
 
 /// A sphere with random smooth bumps and dents of several sizes (mean curvature of both
 /// signs, no symmetry), displaced along the radius so seams stay welded.
@@ -387,7 +332,10 @@ fn assert_fast_agrees(mesh: &SurfaceMesh, what: &str) {
     let c = default_curvature(mesh);
     let exact = mesh_saliency(mesh, &c, &exact()).expect("valid input");
     let fast = mesh_saliency(mesh, &c, &SaliencyOptions::fast()).expect("valid input");
-    let (rho, iou) = (spearman(&exact, &fast), top_iou(&exact, &fast, 0.1));
+    let (rho, iou) = (
+        spearman(&exact, &fast),
+        top_fraction_iou(&exact, &fast, 0.1),
+    );
     println!(
         "{what} ({} vertices): Spearman {rho:.4}, top-10% IoU {iou:.4}",
         mesh.vertex_count()

@@ -30,22 +30,7 @@ pub struct CurvatureSample {
 }
 
 /// The four analytic surfaces of the accuracy tests.
-pub const SURFACES: [Surface; 4] = [
-    Surface::Sphere { radius: 1.0 },
-    Surface::Cylinder {
-        radius: 1.0,
-        length: 3.0,
-    },
-    Surface::Torus {
-        major: 1.0,
-        minor: 0.4,
-    },
-    Surface::Ellipsoid {
-        a: 1.0,
-        b: 0.7,
-        c: 0.5,
-    },
-];
+pub const SURFACES: [Surface; 4] = Surface::REFERENCE;
 
 /// Relative RMS error of `estimate` against `surface.mean`, skipping open-boundary vertices.
 pub fn mean_curvature_error(surface: &TestSurface, estimate: &[f32]) -> f64 {

@@ -17,6 +17,7 @@ use std::time::Instant;
 use glam::Vec3;
 use plotters::prelude::*;
 
+use bevy_xtoon::geometry::compare::{spearman, top_fraction_iou};
 use bevy_xtoon::geometry::shapes::{Surface, Tessellation, tessellate};
 use bevy_xtoon::geometry::{
     CurvatureMethod, SaliencyMode, SaliencyOptions, SurfaceMesh, mesh_saliency,
@@ -151,64 +152,6 @@ pub fn loop_subdivide(positions: &[Vec3], indices: &[u32]) -> (Vec<Vec3>, Vec<u3
         out_indices.extend_from_slice(&[a, ab, ca, b, bc, ab, c, ca, bc, ab, bc, ca]);
     }
     (out, out_indices)
-}
-
-fn ranks(values: &[f32]) -> Vec<f64> {
-    let mut order: Vec<usize> = (0..values.len()).collect();
-    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
-    let mut ranks = vec![0.0; values.len()];
-    let mut i = 0;
-    while i < order.len() {
-        let mut j = i;
-        while j + 1 < order.len() && values[order[j + 1]] == values[order[i]] {
-            j += 1;
-        }
-        for &k in &order[i..=j] {
-            ranks[k] = (i + j) as f64 / 2.0;
-        }
-        i = j + 1;
-    }
-    ranks
-}
-
-/// Spearman rank correlation: Pearson correlation of the tie-averaged ranks.
-pub fn spearman(a: &[f32], b: &[f32]) -> f64 {
-    let (ra, rb) = (ranks(a), ranks(b));
-    let n = a.len().max(1) as f64;
-    let (ma, mb) = (ra.iter().sum::<f64>() / n, rb.iter().sum::<f64>() / n);
-    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
-    for (x, y) in ra.iter().zip(&rb) {
-        ab += (x - ma) * (y - mb);
-        aa += (x - ma) * (x - ma);
-        bb += (y - mb) * (y - mb);
-    }
-    if aa > 0.0 && bb > 0.0 {
-        ab / (aa * bb).sqrt()
-    } else {
-        0.0
-    }
-}
-
-/// Intersection over union of the `fraction` most salient vertices of `a` and of `b`.
-pub fn top_fraction_iou(a: &[f32], b: &[f32], fraction: f64) -> f64 {
-    let k = ((a.len() as f64 * fraction).ceil() as usize).min(a.len());
-    let top = |v: &[f32]| {
-        let mut order: Vec<usize> = (0..v.len()).collect();
-        order.sort_by(|&x, &y| v[y].total_cmp(&v[x]));
-        let mut chosen = vec![false; v.len()];
-        for &i in &order[..k] {
-            chosen[i] = true;
-        }
-        chosen
-    };
-    let (ta, tb) = (top(a), top(b));
-    let both = ta.iter().zip(&tb).filter(|(x, y)| **x && **y).count();
-    let either = ta.iter().zip(&tb).filter(|(x, y)| **x || **y).count();
-    if either > 0 {
-        both as f64 / either as f64
-    } else {
-        1.0
-    }
 }
 
 /// Best wall time of `runs` calls and the last result.

@@ -20,10 +20,9 @@ use image::{Rgba, RgbaImage};
 
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::style::StylePreset;
-use xtoon_dev::showcase::{
-    CameraStart, StillError, mesh_from_triangles, normalized_positions, render_still, spawn_sun,
-    style_presets,
-};
+
+use crate::render::render_styled_mesh;
+use xtoon_dev::showcase::{StillError, mesh_from_triangles, normalized_positions, style_presets};
 
 /// Side of each picture in pixels.
 pub const PICTURE_SIDE: u32 = 320;
@@ -58,22 +57,13 @@ pub fn render_style_picture(
     size: UVec2,
     out: &Path,
 ) -> Result<(), StillError> {
-    let mesh = mesh_from_triangles(positions, indices);
-    let camera = CameraStart {
-        eye: CAMERA_EYE,
-        target: Vec3::ZERO,
-    };
-    let style = style.clone();
-    render_still(size, camera, out, move |app| {
-        app.add_systems(
-            Startup,
-            move |mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>| {
-                let mut entity = commands.spawn(Mesh3d(meshes.add(mesh.clone())));
-                style.insert(&mut entity, None);
-                spawn_sun(&mut commands);
-            },
-        );
-    })
+    render_styled_mesh(
+        mesh_from_triangles(positions, indices),
+        style,
+        None,
+        size,
+        out,
+    )
 }
 
 /// A mesh to picture: file-name stem, placed positions, triangles.
