@@ -159,7 +159,7 @@ pub fn write_curvature_report(out_dir: &Path) -> Result<String, Box<dyn std::err
         md,
         "## A 524,288-vertex torus (1024 × 512)\n\n\
          One warm-up run, then the best of five; the result's freeing is not timed (as in \
-         `cargo bench --bench curvature`).\n\n\
+         `cargo bench -p xtoon_geometry --bench curvature`).\n\n\
          | method | 1 thread (s) | µs / vertex | all threads (s) |\n|---|---:|---:|---:|"
     )?;
     for (method, one, all) in &big_rows {
