@@ -19,14 +19,14 @@ use std::time::Instant;
 
 use bevy::math::UVec2;
 use bevy_xtoon::style::StyleRegistry;
-use clap::builder::{EnumValueParser, PossibleValue, PossibleValuesParser, TypedValueParser};
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::error::{ContextKind, ContextValue, ErrorKind};
 use clap::{ArgAction, Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use xtoon_dev::showcase::parse_size;
 use xtoon_geometry::io::{MeshLoadError, load_mesh};
 use xtoon_geometry::{
-    CurvatureMethod, GeometryError, SaliencyError, SaliencyMode, SaliencyOptions, SurfaceMesh,
-    mesh_saliency,
+    CurvatureMethod, GeometryError, GeometryNeeds, Quantity, SaliencyError, SaliencyMode,
+    SaliencyOptions, SurfaceMesh, mesh_saliency,
 };
 
 // Usage lines are written out rather than generated: the mandatory arguments are optional
@@ -108,7 +108,8 @@ struct AnalyzeArgs {
     /// Where to write the CSV (required)
     #[arg(short, long, value_name = "CSV")]
     out: Option<PathBuf>,
-    /// What to compute, comma-separated (curvature,saliency for both)
+    /// What to compute, comma-separated (curvature,saliency for both): curvature gives the
+    /// k1, k2, mean and gauss columns, saliency a saliency column in [0, 1]
     // `Set`, not the `Append` a `Vec` gets by default, so that a second one is an error.
     #[arg(
         long,
@@ -116,9 +117,9 @@ struct AnalyzeArgs {
         value_delimiter = ',',
         action = ArgAction::Set,
         default_value = "curvature",
-        value_parser = TrimmedAttribute
+        value_parser = QuantityName
     )]
-    attributes: Vec<Attribute>,
+    attributes: Vec<Quantity>,
     /// Curvature estimator (smoothed is an alias of default)
     #[arg(long, value_name = "NAME", default_value = "default", value_parser = method_parser())]
     method: CurvatureMethod,
@@ -131,37 +132,32 @@ struct AnalyzeArgs {
     timings: bool,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Attribute {
-    /// The k1, k2, mean and gauss columns
-    Curvature,
-    /// A saliency column, in [0, 1]
-    Saliency,
-}
-
-/// Parses one `--attributes` item after trimming it, as `curvature, saliency` (one shell
-/// word with a space) has always been accepted.
+/// Parses one `--attributes` item, a quantity's name ([`Quantity::ALL`]), after trimming
+/// it, as `curvature, saliency` (one shell word with a space) has always been accepted.
 #[derive(Debug, Clone, Copy)]
-struct TrimmedAttribute;
+struct QuantityName;
 
-impl TypedValueParser for TrimmedAttribute {
-    type Value = Attribute;
+impl TypedValueParser for QuantityName {
+    type Value = Quantity;
 
     fn parse_ref(
         &self,
         cmd: &clap::Command,
         arg: Option<&clap::Arg>,
         value: &OsStr,
-    ) -> Result<Attribute, clap::Error> {
+    ) -> Result<Quantity, clap::Error> {
         let value = value.to_str().map_or(value, |text| OsStr::new(text.trim()));
-        EnumValueParser::<Attribute>::new().parse_ref(cmd, arg, value)
+        let name = PossibleValuesParser::new(Quantity::ALL.map(|q| q.info().name))
+            .parse_ref(cmd, arg, value)?;
+        // The parser accepted only the table's names.
+        Quantity::from_name(&name).ok_or_else(|| clap::Error::new(ErrorKind::InvalidValue))
     }
 
     fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
         Some(Box::new(
-            Attribute::value_variants()
-                .iter()
-                .filter_map(ValueEnum::to_possible_value),
+            Quantity::ALL
+                .into_iter()
+                .map(|q| PossibleValue::new(q.info().name)),
         ))
     }
 }
@@ -506,19 +502,12 @@ fn report(args: ReportArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// What `xtoon analyze` computes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-struct Attributes {
-    curvature: bool,
-    saliency: bool,
-}
-
 /// `xtoon analyze` arguments, checked.
 #[derive(Debug, Clone)]
 struct Analysis {
     mesh: PathBuf,
     out: PathBuf,
-    attributes: Attributes,
+    attributes: GeometryNeeds,
     method: CurvatureMethod,
     saliency_mode: SaliencyMode,
     timings: bool,
@@ -533,10 +522,7 @@ impl Analysis {
         Ok(Analysis {
             mesh,
             out,
-            attributes: Attributes {
-                curvature: args.attributes.contains(&Attribute::Curvature),
-                saliency: args.attributes.contains(&Attribute::Saliency),
-            },
+            attributes: args.attributes.into_iter().collect(),
             method: args.method,
             saliency_mode: args.saliency_mode.into(),
             timings: args.timings,
@@ -575,30 +561,33 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
     timings.curvature = start.elapsed().as_secs_f64();
 
     let mut columns: Vec<(&str, Vec<f32>)> = Vec::new();
-    if args.attributes.curvature {
-        columns.push(("k1", surface.scatter(&curvature.k1)));
-        columns.push(("k2", surface.scatter(&curvature.k2)));
-        columns.push(("mean", surface.scatter(&curvature.mean)));
-        columns.push(("gauss", surface.scatter(&curvature.gauss)));
-    }
-
-    // ---- saliency (bevy_xtoon::geometry::mesh_saliency) ------------------------------
-    if args.attributes.saliency {
-        let options = SaliencyOptions {
-            mode: args.saliency_mode,
-            ..SaliencyOptions::default()
-        };
-        let start = Instant::now();
-        let saliency = mesh_saliency(&surface, &curvature.mean, &options).map_err(|source| {
-            CliError::Saliency {
-                path: args.mesh.clone(),
-                source,
+    for quantity in args.attributes.quantities() {
+        match quantity {
+            // The raw estimates, in the file's units, not the normalized attribute.
+            Quantity::Curvature => {
+                columns.push(("k1", surface.scatter(&curvature.k1)));
+                columns.push(("k2", surface.scatter(&curvature.k2)));
+                columns.push(("mean", surface.scatter(&curvature.mean)));
+                columns.push(("gauss", surface.scatter(&curvature.gauss)));
             }
-        })?;
-        timings.saliency = Some(start.elapsed().as_secs_f64());
-        columns.push(("saliency", surface.scatter(&saliency)));
+            Quantity::Saliency => {
+                let options = SaliencyOptions {
+                    mode: args.saliency_mode,
+                    ..SaliencyOptions::default()
+                };
+                let start = Instant::now();
+                let saliency =
+                    mesh_saliency(&surface, &curvature.mean, &options).map_err(|source| {
+                        CliError::Saliency {
+                            path: args.mesh.clone(),
+                            source,
+                        }
+                    })?;
+                timings.saliency = Some(start.elapsed().as_secs_f64());
+                columns.push(("saliency", surface.scatter(&saliency)));
+            }
+        }
     }
-    // -----------------------------------------------------------------------------------
 
     write_csv(&args.out, &columns, loaded.vertex_count()).map_err(|source| CliError::Write {
         path: args.out.clone(),
