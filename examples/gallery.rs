@@ -62,8 +62,9 @@ fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>, mut gallery: 
     gallery.dirty = true;
 }
 
-/// The registered presets except the debug views, which have their own key.
-fn shown_presets(registry: &StyleRegistry) -> Vec<&StylePreset> {
+/// The presets single mode steps through: all but the debug views, which have their own
+/// key.
+fn single_mode_presets(registry: &StyleRegistry) -> Vec<&StylePreset> {
     registry
         .presets()
         .iter()
@@ -76,7 +77,7 @@ fn keys(
     registry: Res<StyleRegistry>,
     mut gallery: ResMut<Gallery>,
 ) {
-    let count = shown_presets(&registry).len().max(1);
+    let count = single_mode_presets(&registry).len().max(1);
     let digits = [
         KeyCode::Digit1,
         KeyCode::Digit2,
@@ -136,7 +137,6 @@ fn apply(
     }
     // Each shape scaled to about the same size.
     const SCALES: [f32; 3] = [0.85, 0.5, 0.6];
-    let presets = shown_presets(&registry);
     let place = |commands: &mut Commands, shape: usize, at: Vec3, style: &StylePreset| {
         let transform = Transform::from_translation(at).with_scale(Vec3::splat(SCALES[shape]));
         let mut entity = commands.spawn((Mesh3d(shapes.0[shape].clone()), transform, Exhibit));
@@ -148,7 +148,7 @@ fn apply(
         }
     };
     if gallery.single {
-        let Some(style) = presets.get(gallery.style).copied() else {
+        let Some(style) = single_mode_presets(&registry).get(gallery.style).copied() else {
             return;
         };
         for shape in 0..3 {
@@ -160,8 +160,8 @@ fn apply(
             );
         }
     } else {
-        // Rows of four: every style, the shapes in turn.
-        for (i, style) in presets.iter().enumerate() {
+        // Rows of four: every style, debug views included, the shapes in turn.
+        for (i, style) in registry.presets().iter().enumerate() {
             let (col, row) = ((i % 4) as f32, (i / 4) as f32);
             let at = Vec3::new(2.2 * col - 3.3, 2.2 - 2.2 * row, 0.0);
             place(&mut commands, i % 3, at, style);
