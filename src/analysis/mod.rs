@@ -64,8 +64,9 @@ pub enum AnalysisError {
     /// Positions are not `Float32x3`.
     #[error("vertex positions are not Float32x3")]
     PositionFormat,
-    /// The mesh was created without [`RenderAssetUsages::MAIN_WORLD`](bevy::asset::RenderAssetUsages::MAIN_WORLD), so its vertex data
-    /// is not (or will not stay) readable on the CPU.
+    /// The mesh was created without
+    /// [`RenderAssetUsages::MAIN_WORLD`](bevy::asset::RenderAssetUsages::MAIN_WORLD), so its
+    /// vertex data is not (or will not stay) readable on the CPU.
     #[error(
         "the mesh's RenderAssetUsages lack MAIN_WORLD, so its vertex data leaves the main world \
          and cannot be analyzed; create it with RenderAssetUsages::default() or bake the \
