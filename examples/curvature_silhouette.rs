@@ -2,30 +2,16 @@
 //!
 //! `cargo run --release --example curvature_silhouette` (add `-- --screenshot out.png` to render offscreen).
 
-use bevy::prelude::*;
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::prelude::*;
-use xtoon_dev::showcase::{CameraStart, ExampleArgs, mesh_from_triangles, run_example, spawn_sun};
+use xtoon_dev::showcase::{StyleScene, run_style_example};
 
 fn main() {
-    let args = ExampleArgs::from_env();
-    run_example(
+    run_style_example(
         "curvature_silhouette",
         "curvature silhouette (eq. 5): silhouettes thicken where the surface bends",
-        &args,
-        CameraStart::default(),
-        |app| {
-            app.add_systems(Startup, setup);
-        },
-    );
-}
-
-fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>) {
-    let shape = shapes::cow_blob(48);
-    commands.spawn((
-        Mesh3d(meshes.add(mesh_from_triangles(&shape.positions, &shape.indices))),
+        StyleScene::Single(shapes::cow_blob(48)),
         // The style is the only thing this example is about: swap it for another component.
         CurvatureSilhouette::default(),
-    ));
-    spawn_sun(&mut commands);
+    );
 }

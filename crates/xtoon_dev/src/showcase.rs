@@ -16,6 +16,7 @@ use bevy::prelude::*;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::MeshAnalysisRegistry;
 use bevy_xtoon::geometry::SurfaceMesh;
+use bevy_xtoon::geometry::shapes::{self, MeshData};
 use bevy_xtoon::gltf::xtoon_gltf_plugin;
 use bevy_xtoon::material::XToonMaterial;
 use bevy_xtoon::style::{
@@ -321,6 +322,50 @@ fn tone_volumes_present(world: &World) -> bool {
         let id = material.tone_volume.id();
         images.contains(id) || server.load_state(id).is_failed()
     })
+}
+
+/// The scene of a one-style example.
+pub enum StyleScene {
+    /// One shape built in code, at the origin, seen from [`CameraStart::default`].
+    Single(MeshData),
+    /// Three torus knots 0, 4 and 8 units behind each other, for the depth-driven styles.
+    DepthRow,
+}
+
+/// Runs the example of one style, parsing the command line itself: `scene`'s meshes, each
+/// spawned as `(Mesh3d(mesh), style)`, under [`spawn_sun`]. What an app does to use a style is
+/// exactly that spawn; everything else here is the example harness.
+pub fn run_style_example(title: &str, help: &str, scene: StyleScene, style: impl Bundle + Clone) {
+    let (shape, places, camera) = match scene {
+        StyleScene::Single(shape) => (shape, vec![Vec3::ZERO], CameraStart::default()),
+        StyleScene::DepthRow => (
+            shapes::torus_knot(2, 3, 0.22, 256, 32),
+            [0.0, -4.0, -8.0]
+                .into_iter()
+                .enumerate()
+                .map(|(i, z)| Vec3::new(1.6 * i as f32 - 1.2, 0.0, z))
+                .collect(),
+            CameraStart {
+                eye: Vec3::new(0.0, 1.0, 4.5),
+                target: Vec3::new(0.0, 0.0, -3.0),
+            },
+        ),
+    };
+    let mesh = mesh_from_triangles(&shape.positions, &shape.indices);
+    let setup = move |mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>| {
+        let mesh = meshes.add(mesh.clone());
+        for at in &places {
+            commands.spawn((
+                Mesh3d(mesh.clone()),
+                style.clone(),
+                Transform::from_translation(*at),
+            ));
+        }
+        spawn_sun(&mut commands);
+    };
+    run_example(title, help, &ExampleArgs::from_env(), camera, |app| {
+        app.add_systems(Startup, setup);
+    });
 }
 
 /// Runs an example: a window with an orbit camera and `help` on screen, or, with
