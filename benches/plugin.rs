@@ -13,9 +13,8 @@
 
 use std::time::{Duration, Instant};
 
-use bevy::asset::RenderAssetUsages;
 use bevy::ecs::schedule::SingleThreadedExecutor;
-use bevy::mesh::{Indices, MeshPlugin, PrimitiveTopology};
+use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::{AnalysisStats, MeshAnalysisRegistry};
@@ -23,6 +22,7 @@ use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::plugin::XToonSystems;
 use bevy_xtoon::style::{CurvatureSilhouette, SaliencyHighlight};
 use criterion::{Criterion, criterion_group, criterion_main};
+use xtoon_dev::showcase::triangle_mesh;
 
 const ENTITIES: usize = 1000;
 
@@ -61,19 +61,7 @@ fn build(with_plugin: bool) -> App {
             );
     }
     let sphere = shapes::uv_sphere(1.0, 32, 16);
-    let mesh = Mesh::new(
-        PrimitiveTopology::TriangleList,
-        RenderAssetUsages::default(),
-    )
-    .with_inserted_attribute(
-        Mesh::ATTRIBUTE_POSITION,
-        sphere
-            .positions
-            .iter()
-            .map(|p| p.to_array())
-            .collect::<Vec<_>>(),
-    )
-    .with_inserted_indices(Indices::U32(sphere.indices.clone()));
+    let mesh = triangle_mesh(&sphere.positions, &sphere.indices);
     let mesh = app.world_mut().resource_mut::<Assets<Mesh>>().add(mesh);
     for i in 0..ENTITIES / 2 {
         let entity = app.world_mut().spawn(Mesh3d(mesh.clone())).id();

@@ -31,14 +31,14 @@
 
 use std::time::{Duration, Instant};
 
-use bevy::asset::RenderAssetUsages;
 use bevy::ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
-use bevy::mesh::{Indices, MeshPlugin, PrimitiveTopology};
+use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::{AnalysisStatus, MeshAnalysisMessage, MeshAnalysisRegistry};
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::style::SaliencyHighlight;
+use xtoon_dev::showcase::triangle_mesh;
 
 /// A frame this much longer than the idle worst is still no visible stall: a quarter of a
 /// 60 Hz frame.
@@ -110,19 +110,7 @@ fn main() {
 
     let built = Instant::now();
     let torus = shapes::torus(1.0, 0.4, 1024, 512);
-    let mesh = Mesh::new(
-        PrimitiveTopology::TriangleList,
-        RenderAssetUsages::default(),
-    )
-    .with_inserted_attribute(
-        Mesh::ATTRIBUTE_POSITION,
-        torus
-            .positions
-            .iter()
-            .map(|p| p.to_array())
-            .collect::<Vec<_>>(),
-    )
-    .with_inserted_indices(Indices::U32(torus.indices.clone()));
+    let mesh = triangle_mesh(&torus.positions, &torus.indices);
     println!(
         "mesh: {} vertices, {} triangles (built in {:.0} ms)",
         torus.positions.len(),

@@ -61,17 +61,13 @@ fn banded_volume_gives_one_tone_per_band() {
                     "tone {color:?} is not one of the volume's bands"
                 );
             }
-            let predictions = predict(
+            assert_lit_as_predicted(
+                &format!("{bands} bands"),
+                &frame,
                 &view,
                 &objects,
-                &|_| vec![directional_sample(KEY_LIGHT, 1.0)],
-                0.02,
-            );
-            assert_matches(
-                &format!("{bands} bands"),
-                compare(&frame, &predictions, None, 0.15, 3, false),
-                1500,
-                0.97,
+                &[KEY_LIGHT],
+                Demand::LIT_BANDS,
             );
         });
     }
@@ -231,22 +227,13 @@ fn several_lights_are_combined_without_extra_bands() {
                 frame.pixels.iter().copied().filter(|p| p[3] > 0).collect();
             let tones_seen = distinct_colors(&object_pixels, 3, 12);
             assert_eq!(tones_seen.len(), 3, "two lights drew {tones_seen:?}");
-            let predictions = predict(
+            assert_lit_as_predicted(
+                "two lights",
+                &frame,
                 &view,
                 &objects,
-                &|_| {
-                    vec![
-                        directional_sample(first, 1.0),
-                        directional_sample(second, 1.0),
-                    ]
-                },
-                0.02,
-            );
-            assert_matches(
-                "two lights",
-                compare(&frame, &predictions, None, 0.15, 3, false),
-                1500,
-                0.97,
+                &[first, second],
+                Demand::LIT_BANDS,
             );
         },
     );
@@ -380,17 +367,13 @@ fn highlight_axis_follows_the_mirror_direction() {
         view.spawn(renderer.world_mut(), &target);
         let frame = renderer.capture(&target).expect("render");
         maybe_save(&frame, "highlight");
-        let predictions = predict(
+        assert_lit_as_predicted(
+            "highlight",
+            &frame,
             &view,
             &objects,
-            &|_| vec![directional_sample(KEY_LIGHT, 1.0)],
-            0.02,
-        );
-        assert_matches(
-            "highlight",
-            compare(&frame, &predictions, None, 0.15, 3, false),
-            1500,
-            0.97,
+            &[KEY_LIGHT],
+            Demand::LIT_BANDS,
         );
         let hot = frame
             .pixels
@@ -437,17 +420,18 @@ fn screen_tone_dots_repeat_at_the_tile_size_and_stay_on_screen() {
             let frame = renderer.capture(&target).expect("render");
             maybe_save(&frame, &format!("screen_tone_{tile_px}"));
 
-            let predictions = predict(
+            assert_lit_as_predicted(
+                "screen tone",
+                &frame,
                 &view,
                 &objects,
-                &|_| vec![directional_sample(light, 1.0)],
-                0.01,
-            );
-            assert_matches(
-                "screen tone",
-                compare(&frame, &predictions, None, 0.0, 3, false),
-                (SIZE * SIZE) as usize / 2,
-                0.99,
+                &[light],
+                Demand {
+                    margin: 0.01,
+                    min_n_dot_v: 0.0,
+                    min_compared: (SIZE * SIZE) as usize / 2,
+                    min_ratio: 0.99,
+                },
             );
             let period = tile_px as u32;
             let shift_matches = |dx: u32, dy: u32| {

@@ -35,6 +35,19 @@ fn status(app: &App, mesh: AssetId<Mesh>) -> Option<AnalysisStatus> {
     app.world().resource::<MeshAnalysisRegistry>().status(mesh)
 }
 
+/// A big mesh styled with saliency, once its analysis task is running.
+fn running_saliency_task(app: &mut App) -> (Handle<Mesh>, Entity) {
+    let handle = add_mesh(app, big_mesh());
+    let entity = app
+        .world_mut()
+        .spawn((Mesh3d(handle.clone()), SaliencyHighlight::default()))
+        .id();
+    assert!(update_until(app, |app| {
+        status(app, handle.id()) == Some(AnalysisStatus::Running)
+    }));
+    (handle, entity)
+}
+
 #[test]
 fn saliency_style_gets_attributes_matching_direct_analysis() {
     let mut app = app();
@@ -252,14 +265,7 @@ fn removed_mesh_cancels_its_snapshot_without_panic_or_insert() {
 #[test]
 fn removing_the_style_mid_analysis_cancels_the_task_and_inserts_nothing() {
     let mut app = app();
-    let handle = add_mesh(&mut app, big_mesh());
-    let entity = app
-        .world_mut()
-        .spawn((Mesh3d(handle.clone()), SaliencyHighlight::default()))
-        .id();
-    assert!(update_until(&mut app, |app| {
-        status(app, handle.id()) == Some(AnalysisStatus::Running)
-    }));
+    let (handle, entity) = running_saliency_task(&mut app);
     app.world_mut()
         .entity_mut(entity)
         .remove::<SaliencyHighlight>();
@@ -279,14 +285,7 @@ fn removing_the_style_mid_analysis_cancels_the_task_and_inserts_nothing() {
 #[test]
 fn removed_mesh_mid_task_inserts_nothing() {
     let mut app = app();
-    let handle = add_mesh(&mut app, big_mesh());
-    let entity = app
-        .world_mut()
-        .spawn((Mesh3d(handle.clone()), SaliencyHighlight::default()))
-        .id();
-    assert!(update_until(&mut app, |app| {
-        status(app, handle.id()) == Some(AnalysisStatus::Running)
-    }));
+    let (handle, entity) = running_saliency_task(&mut app);
     app.world_mut().despawn(entity);
     app.world_mut()
         .resource_mut::<Assets<Mesh>>()

@@ -11,6 +11,7 @@ use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::material::XToonMaterial;
 use bevy_xtoon::style::{DebugQuantity, GeometryDebugView, ToneVolumeLibrary};
 use xtoon_dev::render_capture::HeadlessRenderer;
+use xtoon_dev::showcase::triangle_mesh;
 
 const SIZE: u32 = 96;
 
@@ -31,27 +32,14 @@ fn debug_view_renders_the_analyzed_curvature() {
     let target = renderer.add_render_target(SIZE, SIZE);
     renderer.spawn_plain_camera(&target, Vec3::new(0.0, 0.0, 4.0));
     let torus = shapes::torus(1.0, 0.4, 96, 48);
-    let mesh = Mesh::new(
-        bevy::mesh::PrimitiveTopology::TriangleList,
-        bevy::asset::RenderAssetUsages::default(),
-    )
-    .with_inserted_attribute(
-        Mesh::ATTRIBUTE_POSITION,
-        torus
-            .positions
-            .iter()
-            .map(|p| p.to_array())
-            .collect::<Vec<_>>(),
-    )
-    .with_inserted_attribute(
+    let mesh = triangle_mesh(&torus.positions, &torus.indices).with_inserted_attribute(
         Mesh::ATTRIBUTE_NORMAL,
         torus
             .normals
             .iter()
             .map(|n| n.to_array())
             .collect::<Vec<_>>(),
-    )
-    .with_inserted_indices(bevy::mesh::Indices::U32(torus.indices.clone()));
+    );
     let mesh = renderer
         .world_mut()
         .resource_mut::<Assets<Mesh>>()

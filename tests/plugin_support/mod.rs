@@ -5,12 +5,12 @@
 
 use std::time::{Duration, Instant};
 
-use bevy::asset::RenderAssetUsages;
-use bevy::mesh::{Indices, MeshPlugin, PrimitiveTopology, VertexAttributeValues};
+use bevy::mesh::{MeshPlugin, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::{AnalysisSettings, AnalysisStats, MeshAnalysisMessage};
 use bevy_xtoon::geometry::shapes::TestSurface;
+use xtoon_dev::showcase::triangle_mesh;
 
 /// Upper bound on waiting for background work; a failure guard, not a timing assertion.
 pub const WAIT: Duration = Duration::from_secs(60);
@@ -47,19 +47,7 @@ pub fn app() -> App {
 
 /// A triangle-list mesh of `surface` (positions and u32 indices only).
 pub fn mesh_of(surface: &TestSurface) -> Mesh {
-    Mesh::new(
-        PrimitiveTopology::TriangleList,
-        RenderAssetUsages::default(),
-    )
-    .with_inserted_attribute(
-        Mesh::ATTRIBUTE_POSITION,
-        surface
-            .positions
-            .iter()
-            .map(|p| p.to_array())
-            .collect::<Vec<_>>(),
-    )
-    .with_inserted_indices(Indices::U32(surface.indices.clone()))
+    triangle_mesh(&surface.positions, &surface.indices)
 }
 
 /// Adds `mesh` to the app's assets.

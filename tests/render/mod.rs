@@ -716,6 +716,50 @@ pub fn assert_matches(what: &str, comparison: Comparison, min_compared: usize, m
     );
 }
 
+/// What a render test asks of the CPU prediction: pixels facing the viewer at least
+/// `min_n_dot_v` are compared (RGB within 3 levels), and at least `min_ratio` of at least
+/// `min_compared` must match; `margin` is the prediction's ambiguity margin at band edges.
+#[derive(Clone, Copy, Debug)]
+pub struct Demand {
+    pub margin: f32,
+    pub min_n_dot_v: f32,
+    pub min_compared: usize,
+    pub min_ratio: f32,
+}
+
+impl Demand {
+    /// Lit toon bands on a sphere filling most of the frame.
+    pub const LIT_BANDS: Demand = Demand {
+        margin: 0.02,
+        min_n_dot_v: 0.15,
+        min_compared: 1500,
+        min_ratio: 0.97,
+    };
+}
+
+/// Predicts `objects` under unshadowed directional lights shining along `lights` and
+/// asserts that `frame` matches as `demand` says.
+pub fn assert_lit_as_predicted(
+    what: &str,
+    frame: &CapturedFrame,
+    view: &View,
+    objects: &[Object],
+    lights: &[Vec3],
+    demand: Demand,
+) {
+    let samples: Vec<LightSample> = lights
+        .iter()
+        .map(|direction| directional_sample(*direction, 1.0))
+        .collect();
+    let predictions = predict(view, objects, &|_| samples.clone(), demand.margin);
+    assert_matches(
+        what,
+        compare(frame, &predictions, None, demand.min_n_dot_v, 3, false),
+        demand.min_compared,
+        demand.min_ratio,
+    );
+}
+
 /// A directional light's sample: towards the light, unit weight.
 pub fn directional_sample(direction: Vec3, shadow: f32) -> LightSample {
     LightSample {

@@ -53,6 +53,12 @@ pub fn mesh_from_triangles(positions: &[Vec3], indices: &[u32]) -> Mesh {
             .collect(),
         Err(_) => vec![[0.0, 1.0, 0.0]; positions.len()],
     };
+    triangle_mesh(positions, indices).with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
+}
+
+/// A main-world triangle-list mesh with positions and `u32` indices only: what the analysis
+/// reads, and nothing it does not.
+pub fn triangle_mesh(positions: &[Vec3], indices: &[u32]) -> Mesh {
     Mesh::new(
         PrimitiveTopology::TriangleList,
         RenderAssetUsages::default(),
@@ -61,7 +67,6 @@ pub fn mesh_from_triangles(positions: &[Vec3], indices: &[u32]) -> Mesh {
         Mesh::ATTRIBUTE_POSITION,
         positions.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
     )
-    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
     .with_inserted_indices(Indices::U32(indices.to_vec()))
 }
 
