@@ -13,6 +13,39 @@ use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer};
 
 const SIZE: u32 = 96;
 
+/// Renders `material` (over `tones`) on `sphere` under the key light from `view`, saved as
+/// `name` when `XTOON_SAVE_FRAMES` asks; returns the frame and the CPU mirror's objects.
+fn render_lit_sphere(
+    renderer: &mut HeadlessRenderer,
+    sphere: RaySphere,
+    view: &View,
+    material: XToonMaterial,
+    tones: &Image,
+    name: &str,
+) -> (CapturedFrame, [Object; 1]) {
+    let world = renderer.world_mut();
+    let objects = [Object::new(Shape::Sphere(sphere), &material, tones)];
+    spawn_toon(world, sphere.mesh(), material, sphere.transform());
+    spawn_directional(world, KEY_LIGHT, false);
+    let target = renderer.add_render_target(SIZE, SIZE);
+    view.spawn(renderer.world_mut(), &target);
+    let frame = renderer.capture(&target).expect("render");
+    maybe_save(&frame, name);
+    (frame, objects)
+}
+
+/// Spawns the unit sphere shaded by the n·l ramp (z held at 0) and gives the front view
+/// and the CPU mirror's object for it; lights are the caller's.
+fn spawn_ramp_sphere(world: &mut World) -> (View, [Object; 1]) {
+    let sphere = sphere_at_origin();
+    let tones = ramp_volume();
+    let mut material = XToonMaterial::new(add_image(world, tones.clone()));
+    material.z_axis = ZAxis::Constant(0.0);
+    let objects = [Object::new(Shape::Sphere(sphere), &material, &tones)];
+    spawn_toon(world, sphere.mesh(), material, sphere.transform());
+    (front_view(), objects)
+}
+
 fn sphere_at_origin() -> RaySphere {
     RaySphere {
         center: Vec3::ZERO,
@@ -37,13 +70,14 @@ fn banded_volume_gives_one_tone_per_band() {
             let tones = volume([bands, 1, 1], |x, _, _| PALETTE[x as usize + 1]);
             let mut material = XToonMaterial::new(add_image(world, tones.clone()));
             material.z_axis = ZAxis::Constant(0.0);
-            let objects = [Object::new(Shape::Sphere(sphere), &material, &tones)];
-            spawn_toon(world, sphere.mesh(), material, sphere.transform());
-            spawn_directional(world, KEY_LIGHT, false);
-            let target = renderer.add_render_target(SIZE, SIZE);
-            view.spawn(renderer.world_mut(), &target);
-            let frame = renderer.capture(&target).expect("render");
-            maybe_save(&frame, &format!("bands_{bands}"));
+            let (frame, objects) = render_lit_sphere(
+                renderer,
+                sphere,
+                &view,
+                material,
+                &tones,
+                &format!("bands_{bands}"),
+            );
 
             let object_pixels: Vec<[u8; 4]> =
                 frame.pixels.iter().copied().filter(|p| p[3] > 0).collect();
@@ -120,13 +154,7 @@ fn brighter_under_directional_point_and_spot_lights() {
     for kind in [Kind::Directional, Kind::Point, Kind::Spot] {
         with_renderer("brighter_under_the_light", move |renderer| {
             let world = renderer.world_mut();
-            let sphere = sphere_at_origin();
-            let view = front_view();
-            let tones = ramp_volume();
-            let mut material = XToonMaterial::new(add_image(world, tones.clone()));
-            material.z_axis = ZAxis::Constant(0.0);
-            let objects = [Object::new(Shape::Sphere(sphere), &material, &tones)];
-            spawn_toon(world, sphere.mesh(), material, sphere.transform());
+            let (view, objects) = spawn_ramp_sphere(world);
             let towards_origin =
                 Transform::from_translation(light_position).looking_at(Vec3::ZERO, Vec3::Y);
             match kind {
@@ -243,13 +271,7 @@ fn several_lights_are_combined_without_extra_bands() {
 fn no_light_falls_back_to_a_headlight() {
     with_renderer("no_light_falls_back_to_a_headlight", |renderer| {
         let world = renderer.world_mut();
-        let sphere = sphere_at_origin();
-        let view = front_view();
-        let tones = ramp_volume();
-        let mut material = XToonMaterial::new(add_image(world, tones.clone()));
-        material.z_axis = ZAxis::Constant(0.0);
-        let objects = [Object::new(Shape::Sphere(sphere), &material, &tones)];
-        spawn_toon(world, sphere.mesh(), material, sphere.transform());
+        let (view, objects) = spawn_ramp_sphere(world);
         let target = renderer.add_render_target(SIZE, SIZE);
         view.spawn(renderer.world_mut(), &target);
         let frame = renderer.capture(&target).expect("render");
@@ -289,13 +311,14 @@ fn silhouette_band_appears_at_grazing_angles_and_widens_with_the_volume() {
             let mut material = XToonMaterial::new(add_image(world, tones.clone()));
             material.y_axis = YAxis::NDotV;
             material.z_axis = ZAxis::Constant(0.0);
-            let objects = [Object::new(Shape::Sphere(sphere), &material, &tones)];
-            spawn_toon(world, sphere.mesh(), material, sphere.transform());
-            spawn_directional(world, KEY_LIGHT, false);
-            let target = renderer.add_render_target(SIZE, SIZE);
-            view.spawn(renderer.world_mut(), &target);
-            let frame = renderer.capture(&target).expect("render");
-            maybe_save(&frame, &format!("silhouette_{threshold}"));
+            let (frame, objects) = render_lit_sphere(
+                renderer,
+                sphere,
+                &view,
+                material,
+                &tones,
+                &format!("silhouette_{threshold}"),
+            );
 
             let predictions = predict(&view, &objects, &|_| Vec::new(), 0.0);
             let predicted_ink = predictions
@@ -360,13 +383,8 @@ fn highlight_axis_follows_the_mirror_direction() {
             ..AxisRemap::IDENTITY
         };
         material.z_axis = ZAxis::Constant(0.0);
-        let objects = [Object::new(Shape::Sphere(sphere), &material, &tones)];
-        spawn_toon(world, sphere.mesh(), material, sphere.transform());
-        spawn_directional(world, KEY_LIGHT, false);
-        let target = renderer.add_render_target(SIZE, SIZE);
-        view.spawn(renderer.world_mut(), &target);
-        let frame = renderer.capture(&target).expect("render");
-        maybe_save(&frame, "highlight");
+        let (frame, objects) =
+            render_lit_sphere(renderer, sphere, &view, material, &tones, "highlight");
         assert_lit_as_predicted(
             "highlight",
             &frame,

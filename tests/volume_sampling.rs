@@ -127,14 +127,16 @@ fn trilinear_center_is_mean_of_eight_texels() {
 #[test]
 fn addressing_is_per_axis() {
     // x repeats, z clamps: same volume, coordinate past 1 on each axis.
-    let volume = ToneVolume::new(2, 1, 2, vec![grey(0), grey(100), grey(200), grey(255)])
+    let x_repeats = [
+        VolumeAddress::Repeat,
+        VolumeAddress::Clamp,
+        VolumeAddress::Clamp,
+    ];
+    let texels = vec![grey(0), grey(100), grey(200), grey(255)];
+    let volume = ToneVolume::new(2, 1, 2, texels)
         .expect("valid")
         .with_filter(VolumeFilter::Nearest)
-        .with_address([
-            VolumeAddress::Repeat,
-            VolumeAddress::Clamp,
-            VolumeAddress::Clamp,
-        ]);
+        .with_address(x_repeats);
     let sample = |x: f32, z: f32| volume.sample(Vec3::new(x, 0.5, z));
     assert_close(sample(1.25, 0.25), decode_texel(grey(0)), EPS);
     assert_close(sample(0.25, 1.75), decode_texel(grey(200)), EPS);
