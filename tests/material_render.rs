@@ -13,16 +13,16 @@ use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer};
 
 const SIZE: u32 = 96;
 
-/// Renders `material` (over `tones`) on `sphere` under the key light from `view`, saved as
-/// `name` when `XTOON_SAVE_FRAMES` asks; returns the frame and the CPU mirror's objects.
+/// Renders `material` (over `tones`) on the unit sphere under the key light from the front,
+/// saved as `name` when `XTOON_SAVE_FRAMES` asks; returns the frame, the CPU mirror's objects
+/// and the view.
 fn render_lit_sphere(
     renderer: &mut HeadlessRenderer,
-    sphere: RaySphere,
-    view: &View,
     material: XToonMaterial,
     tones: &Image,
     name: &str,
-) -> (CapturedFrame, [Object; 1]) {
+) -> (CapturedFrame, [Object; 1], View) {
+    let (sphere, view) = (sphere_at_origin(), front_view());
     let world = renderer.world_mut();
     let objects = [Object::new(Shape::Sphere(sphere), &material, tones)];
     spawn_toon(world, sphere.mesh(), material, sphere.transform());
@@ -31,7 +31,7 @@ fn render_lit_sphere(
     view.spawn(renderer.world_mut(), &target);
     let frame = renderer.capture(&target).expect("render");
     maybe_save(&frame, name);
-    (frame, objects)
+    (frame, objects, view)
 }
 
 /// Spawns the unit sphere shaded by the n·l ramp (z held at 0) and gives the front view
@@ -65,19 +65,11 @@ fn banded_volume_gives_one_tone_per_band() {
     for bands in [3u32, 5] {
         with_renderer("banded_volume_gives_one_tone_per_band", move |renderer| {
             let world = renderer.world_mut();
-            let sphere = sphere_at_origin();
-            let view = front_view();
             let tones = volume([bands, 1, 1], |x, _, _| PALETTE[x as usize + 1]);
             let mut material = XToonMaterial::new(add_image(world, tones.clone()));
             material.z_axis = ZAxis::Constant(0.0);
-            let (frame, objects) = render_lit_sphere(
-                renderer,
-                sphere,
-                &view,
-                material,
-                &tones,
-                &format!("bands_{bands}"),
-            );
+            let (frame, objects, view) =
+                render_lit_sphere(renderer, material, &tones, &format!("bands_{bands}"));
 
             let object_pixels: Vec<[u8; 4]> =
                 frame.pixels.iter().copied().filter(|p| p[3] > 0).collect();
@@ -297,8 +289,6 @@ fn silhouette_band_appears_at_grazing_angles_and_widens_with_the_volume() {
     for threshold in [0.45f32, 0.75] {
         let rim = with_renderer("silhouette_band", move |renderer| {
             let world = renderer.world_mut();
-            let sphere = sphere_at_origin();
-            let view = front_view();
             // 20 texels along y = n·v; the lowest ones are the ink.
             let ink_texels = (threshold * 20.0).round() as u32;
             let tones = volume([1, 20, 1], |_, y, _| {
@@ -311,10 +301,8 @@ fn silhouette_band_appears_at_grazing_angles_and_widens_with_the_volume() {
             let mut material = XToonMaterial::new(add_image(world, tones.clone()));
             material.y_axis = YAxis::NDotV;
             material.z_axis = ZAxis::Constant(0.0);
-            let (frame, objects) = render_lit_sphere(
+            let (frame, objects, view) = render_lit_sphere(
                 renderer,
-                sphere,
-                &view,
                 material,
                 &tones,
                 &format!("silhouette_{threshold}"),
@@ -373,8 +361,6 @@ fn silhouette_band_appears_at_grazing_angles_and_widens_with_the_volume() {
 fn highlight_axis_follows_the_mirror_direction() {
     with_renderer("highlight_axis_follows_the_mirror_direction", |renderer| {
         let world = renderer.world_mut();
-        let sphere = sphere_at_origin();
-        let view = front_view();
         let tones = volume([1, 6, 1], |_, y, _| PALETTE[y as usize + 1]);
         let mut material = XToonMaterial::new(add_image(world, tones.clone()));
         material.y_axis = YAxis::Highlight;
@@ -383,8 +369,7 @@ fn highlight_axis_follows_the_mirror_direction() {
             ..AxisRemap::IDENTITY
         };
         material.z_axis = ZAxis::Constant(0.0);
-        let (frame, objects) =
-            render_lit_sphere(renderer, sphere, &view, material, &tones, "highlight");
+        let (frame, objects, view) = render_lit_sphere(renderer, material, &tones, "highlight");
         assert_lit_as_predicted(
             "highlight",
             &frame,
