@@ -229,3 +229,13 @@ fn more_styles_than_a_query_tuple_holds_can_be_registered() {
         .expect("material");
     assert_eq!(material.ambient, 9.0 / 32.0);
 }
+
+#[test]
+fn registering_before_the_plugin_is_refused_without_a_panic() {
+    let mut app = App::new();
+    app.add_plugins(MinimalPlugins)
+        .register_xtoon_style::<Tinted>();
+    app.world_mut().spawn(Tinted::default());
+    app.update();
+    assert!(!app.world().contains_resource::<StyleRegistry>());
+}

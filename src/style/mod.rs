@@ -90,7 +90,6 @@ mod registry;
 mod resolve;
 mod volumes;
 
-use bevy::ecs::component::Mutable;
 use bevy::prelude::*;
 
 use crate::analysis::GeometryNeeds;
@@ -114,7 +113,7 @@ pub const VIEW_PRIORITY: i32 = 100;
 
 /// A style: a component that says which material its meshes get and which geometry that
 /// material reads. Register it with [`XToonStyleAppExt::register_xtoon_style`].
-pub trait XToonStyle: Component<Mutability = Mutable> + Clone {
+pub trait XToonStyle: Component + Clone {
     /// Short name for messages and [`AppliedStyle::style`] (the type's name).
     fn name(&self) -> &'static str;
     /// Which style wins when an entity has several: the highest. Ties go to the style

@@ -199,6 +199,13 @@ pub trait XToonStyleAppExt {
 
 impl XToonStyleAppExt for App {
     fn register_xtoon_style<S: XToonStyle>(&mut self) -> &mut Self {
+        if !self.world().contains_resource::<StyleMaterials>() {
+            error!(
+                "bevy_xtoon: add XToonPlugin before registering the style {}; it is not registered",
+                std::any::type_name::<S>()
+            );
+            return self;
+        }
         let newly = self
             .world_mut()
             .get_resource_or_init::<StyleRegistry>()
