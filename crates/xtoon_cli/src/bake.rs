@@ -291,12 +291,70 @@ pub fn bake_gltf_with(
         }
     }
     let glb = writer.finish(&mut json, &path)?;
-    std::fs::write(output, &glb).map_err(|source| BakeError::Write {
+    write_atomically(output, &glb).map_err(|source| BakeError::Write {
         path: output.to_path_buf(),
         source,
     })?;
     report.output_bytes = glb.len();
     Ok(report)
+}
+
+/// Writes `bytes` to a temporary file beside `path` and renames it over `path`, so an
+/// interrupted bake leaves either the old file or the whole new one, never half a GLB.
+fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let name = path.file_name().map_or_else(
+        || std::ffi::OsString::from("baked.glb"),
+        std::ffi::OsStr::to_os_string,
+    );
+    let mut temporary = std::ffi::OsString::from(".");
+    temporary.push(&name);
+    temporary.push(format!(".{}.tmp", std::process::id()));
+    let temporary = path.with_file_name(temporary);
+    let written =
+        std::fs::write(&temporary, bytes).and_then(|()| std::fs::rename(&temporary, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&temporary);
+    }
+    written
+}
+
+/// Where [`bake_many`] writes `input`: `out_dir/<input's stem>.glb`.
+pub fn baked_path(input: &Path, out_dir: &Path) -> PathBuf {
+    let stem = input.file_stem().unwrap_or(input.as_os_str());
+    out_dir.join(stem).with_extension("glb")
+}
+
+/// Bakes every input into [`baked_path`] under `out_dir` (created if missing), files in
+/// parallel. A failure stays with its file: the others are baked all the same. `done` is
+/// called once per file as it finishes, from whichever thread baked it. Results are in
+/// input order.
+pub fn bake_many(
+    inputs: &[PathBuf],
+    out_dir: &Path,
+    options: &BakeOptions,
+    done: impl Fn(&Path, &Result<BakeReport, BakeError>) + Sync,
+) -> Vec<Result<BakeReport, BakeError>> {
+    use rayon::prelude::*;
+    if let Err(source) = std::fs::create_dir_all(out_dir) {
+        let kind = source.kind();
+        return inputs
+            .iter()
+            .map(|_| {
+                Err(BakeError::Write {
+                    path: out_dir.to_path_buf(),
+                    source: std::io::Error::new(kind, source.to_string()),
+                })
+            })
+            .collect();
+    }
+    inputs
+        .par_iter()
+        .map(|input| {
+            let result = bake_gltf_with(input, &baked_path(input, out_dir), options);
+            done(input, &result);
+            result
+        })
+        .collect()
 }
 
 fn analyze_primitive(

@@ -36,7 +36,8 @@ const PRESETS_USAGE: &str = "xtoon presets <DIR> [--sheets <DIR>]";
 const REPORT_USAGE: &str = "xtoon report <curvature|saliency|styles> [--out-dir <DIR>]";
 const RENDER_USAGE: &str =
     "xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]";
-const BAKE_USAGE: &str = "xtoon bake <IN.glb|IN.gltf> <OUT.glb>";
+const BAKE_USAGE: &str =
+    "xtoon bake <IN.glb|IN.gltf> <OUT.glb>\n       xtoon bake --out-dir <DIR> <IN>...";
 
 /// The root help's usage: every command's line, aligned under `Usage: `.
 fn root_usage() -> String {
@@ -262,12 +263,12 @@ struct RenderArgs {
 
 #[derive(Debug, Args)]
 struct BakeArgs {
-    /// The glTF or GLB to read
-    #[arg(value_name = "IN.glb|IN.gltf")]
-    input: Option<PathBuf>,
-    /// The GLB to write
-    #[arg(value_name = "OUT.glb")]
-    output: Option<PathBuf>,
+    /// IN.glb|IN.gltf and OUT.glb; with --out-dir, every file is an input
+    #[arg(value_name = "FILES")]
+    files: Vec<PathBuf>,
+    /// Bake every input into DIR/<its name>.glb, in parallel, going on past failures
+    #[arg(long, value_name = "DIR")]
+    out_dir: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -474,12 +475,66 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
 
 /// `xtoon bake <IN.glb|IN.gltf> <OUT.glb>`.
 fn bake(args: BakeArgs) -> Result<(), CliError> {
-    let (Some(input), Some(output)) = (args.input, args.output) else {
-        return Err(usage("bake needs an input glTF/GLB and an output GLB"));
+    let Some(out_dir) = args.out_dir else {
+        let [input, output] = &args.files[..] else {
+            return Err(usage("bake needs an input glTF/GLB and an output GLB"));
+        };
+        let report = xtoon_cli::bake::bake_gltf(input, output)
+            .map_err(|e| CliError::Other(e.to_string()))?;
+        eprintln!("xtoon: {report}");
+        return Ok(());
     };
-    let report =
-        xtoon_cli::bake::bake_gltf(&input, &output).map_err(|e| CliError::Other(e.to_string()))?;
-    eprintln!("xtoon: {report}");
+    bake_into(&args.files, &out_dir)
+}
+
+/// `xtoon bake --out-dir <DIR> <IN>...`: one line per file, a progress bar on a terminal,
+/// exit status 1 when any file failed.
+fn bake_into(inputs: &[PathBuf], out_dir: &Path) -> Result<(), CliError> {
+    use xtoon_cli::bake::{BakeOptions, bake_many, baked_path};
+    if inputs.is_empty() {
+        return Err(usage("bake --out-dir needs at least one input glTF/GLB"));
+    }
+    let mut seen = std::collections::HashMap::new();
+    for input in inputs {
+        if let Some(other) = seen.insert(baked_path(input, out_dir), input) {
+            return Err(usage(format!(
+                "{} and {} would both be baked to {}",
+                other.display(),
+                input.display(),
+                baked_path(input, out_dir).display()
+            )));
+        }
+    }
+    // Hidden, and so free, when stderr is not a terminal.
+    let progress = indicatif::ProgressBar::new(inputs.len() as u64);
+    let line = |text: String| progress.suspend(|| eprintln!("xtoon: {text}"));
+    let results = bake_many(inputs, out_dir, &BakeOptions::default(), |input, result| {
+        match result {
+            Ok(report) => line(format!(
+                "{} -> {}: {report}",
+                input.display(),
+                baked_path(input, out_dir).display()
+            )),
+            Err(error) => {
+                let message = error.to_string();
+                let named = input.to_str().is_some_and(|name| message.contains(name));
+                line(if named {
+                    message
+                } else {
+                    format!("{}: {message}", input.display())
+                });
+            }
+        }
+        progress.inc(1);
+    });
+    progress.finish_and_clear();
+    let failed = results.iter().filter(|r| r.is_err()).count();
+    if failed > 0 {
+        return Err(CliError::Other(format!(
+            "{failed} of {} files could not be baked",
+            inputs.len()
+        )));
+    }
     Ok(())
 }
 

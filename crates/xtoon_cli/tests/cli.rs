@@ -651,3 +651,73 @@ fn render_writes_a_picture_or_skips_without_a_gpu() {
     assert_eq!(run.status.code(), Some(2));
     assert!(stderr(&run).contains("screen-tone"), "{}", stderr(&run));
 }
+
+#[test]
+fn batch_bake_bakes_the_good_files_names_the_broken_one_and_exits_1() {
+    let dir = TempDir::new("bake-batch");
+    let torus = shapes::torus(1.0, 0.4, 24, 12);
+    let sphere = shapes::uv_sphere(1.0, 16, 8);
+    let mut inputs = vec![
+        dir.write("torus.glb", &glb_bytes(&torus.positions, &torus.indices)),
+        dir.write("broken.glb", b"glTF\x02\0\0\0not really"),
+        dir.write("sphere.glb", &glb_bytes(&sphere.positions, &sphere.indices)),
+    ];
+    // The real game assets too, where the shared data is present.
+    let shared = std::env::var_os("XTOON_GLTF")
+        .filter(|dir| !dir.is_empty())
+        .map(PathBuf::from);
+    match &shared {
+        Some(gltf) => {
+            inputs.push(gltf.join("Fox.glb"));
+            inputs.push(gltf.join("FlightHelmet").join("FlightHelmet.gltf"));
+        }
+        None => eprintln!("note: XTOON_GLTF is not set; batch bake runs on generated files only"),
+    }
+    let out = dir.path("baked");
+    let mut args = vec![OsStr::new("bake"), OsStr::new("--out-dir"), out.as_os_str()];
+    args.extend(inputs.iter().map(|p| p.as_os_str()));
+    let run = xtoon(&args);
+    let err = stderr(&run);
+    assert_eq!(run.status.code(), Some(1), "{err}");
+    assert!(
+        err.lines()
+            .any(|l| l.contains("broken.glb") && !l.contains("->")),
+        "the broken file is named: {err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let mut expected = vec!["sphere.glb", "torus.glb"];
+    if shared.is_some() {
+        expected.extend(["FlightHelmet.glb", "Fox.glb"]);
+    }
+    for name in &expected {
+        let baked = out.join(name);
+        let mesh = xtoon_geometry::io::load_mesh(&baked)
+            .unwrap_or_else(|e| panic!("{name} baked and readable: {e}"));
+        assert!(!mesh.positions.is_empty());
+        let bytes = std::fs::read(&baked).expect("read");
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(
+            text.contains("_CURVATURE") && text.contains("_SALIENCY"),
+            "{name}"
+        );
+    }
+    // Nothing else: no output for the broken file, no temporary file left behind.
+    let mut written: Vec<String> = std::fs::read_dir(&out)
+        .expect("out dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    expected.sort();
+    assert_eq!(written, expected);
+
+    // Two inputs that would overwrite each other are a usage error.
+    let again = dir.path("again");
+    let run = xtoon(&[
+        OsStr::new("bake"),
+        OsStr::new("--out-dir"),
+        again.as_os_str(),
+        inputs[0].as_os_str(),
+        inputs[0].as_os_str(),
+    ]);
+    check_failure(&run, 2, "would both be baked");
+}
