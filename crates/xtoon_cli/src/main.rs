@@ -266,7 +266,8 @@ struct BakeArgs {
     /// IN.glb|IN.gltf and OUT.glb; with --out-dir, every file is an input
     #[arg(value_name = "FILES")]
     files: Vec<PathBuf>,
-    /// Bake every input into DIR/<its name>.glb, in parallel, going on past failures
+    /// Bake every input into DIR, as its own name with .glb, in parallel, going on past
+    /// failures
     #[arg(long, value_name = "DIR")]
     out_dir: Option<PathBuf>,
 }
