@@ -36,15 +36,11 @@ use bevy_xtoon::material::{
     XToonMaterial, XToonMaterialUniform,
     cpu_mirror::{self, Fragment, LightSample},
 };
-use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer};
+use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer, gpu_required};
 
 type Job = Box<dyn FnOnce(&mut HeadlessRenderer) + Send>;
 
 static WORKER: OnceLock<Result<Mutex<mpsc::Sender<Job>>, String>> = OnceLock::new();
-
-fn gpu_required() -> bool {
-    std::env::var("XTOON_REQUIRE_GPU").is_ok_and(|v| v == "1")
-}
 
 fn worker() -> &'static Result<Mutex<mpsc::Sender<Job>>, String> {
     WORKER.get_or_init(|| {

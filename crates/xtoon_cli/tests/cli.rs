@@ -630,7 +630,7 @@ fn render_writes_a_picture_or_skips_without_a_gpu() {
     let message = stderr(&run);
     if !run.status.success() && message.contains("no GPU adapter") {
         assert!(
-            std::env::var("XTOON_REQUIRE_GPU").as_deref() != Ok("1"),
+            !xtoon_dev::render_capture::gpu_required(),
             "XTOON_REQUIRE_GPU=1 but: {message}"
         );
         println!("SKIPPED: no GPU adapter: {message}");

@@ -15,7 +15,7 @@ use bevy::math::{Mat4, UVec2, Vec2, Vec3};
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::style::StylePreset;
 use xtoon_cli::report::styles::{CAMERA_EYE, render_style_picture};
-use xtoon_dev::render_capture::HeadlessRenderer;
+use xtoon_dev::render_capture::{HeadlessRenderer, gpu_required};
 use xtoon_dev::showcase::{CameraStart, OrbitCamera, style_preset, style_presets};
 
 const SIDE: u32 = 320;
@@ -59,10 +59,6 @@ const VISIBLE_STEP: u8 = 24;
 /// this, so a difference confined to a few pixels does not pass. Measured minimum: 7.1
 /// (X-Toon backlight on the cow); before the tuning, 2.0 (backlight on the head).
 const MIN_MEAN_DIFFERENCE: f32 = 4.0;
-
-fn gpu_required() -> bool {
-    std::env::var("XTOON_REQUIRE_GPU").is_ok_and(|v| v == "1")
-}
 
 /// Whether a GPU adapter is usable; prints why the test is skipped when not (and fails
 /// when `XTOON_REQUIRE_GPU=1`).

@@ -134,6 +134,12 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
+/// Whether a missing GPU adapter is a failure (`XTOON_REQUIRE_GPU=1`, as CI sets) rather than
+/// a reason to skip a render test.
+pub fn gpu_required() -> bool {
+    std::env::var("XTOON_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
 /// A Bevy app that renders into images on demand.
 pub struct HeadlessRenderer {
     app: App,
@@ -183,9 +189,7 @@ impl HeadlessRenderer {
     pub fn for_test(test: &str, setup: impl FnOnce(&mut App)) -> Option<Self> {
         match Self::with_setup(setup) {
             Ok(renderer) => Some(renderer),
-            Err(CaptureError::NoAdapter(reason))
-                if std::env::var("XTOON_REQUIRE_GPU").map_or(true, |v| v != "1") =>
-            {
+            Err(CaptureError::NoAdapter(reason)) if !gpu_required() => {
                 eprintln!("note: no graphics adapter ({reason}); skipping {test}");
                 None
             }
