@@ -26,6 +26,13 @@
 //! quarter of a 60 Hz frame, which no player sees as a stall: comparing two single worst
 //! frames on a shared 2-core machine would otherwise fail on scheduler noise alone.
 //!
+//! `--no-threads` forces the thread-free analysis (`AnalysisExecution::MainThread`, what
+//! wasm32 gets): the snapshot as before, then the whole analysis inside one frame, as the
+//! main-thread mode does not divide a mesh. The line has the same format; its
+//! `analysing_max_ms` is then that one frame, which is the point of the measurement, so in
+//! that mode the probe instead requires every *other* frame of the analysis to meet
+//! B ≤ max(3 A, 4 ms), exactly one frame to have run the analysis, and N ≥ 10.
+//!
 //! `--screenshot <PNG>` is accepted for consistency with the other examples; this probe
 //! renders nothing, so it only prints a note.
 
@@ -35,7 +42,10 @@ use bevy::ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_xtoon::XToonPlugin;
-use bevy_xtoon::analysis::{AnalysisStatus, MeshAnalysisMessage, MeshAnalysisRegistry};
+use bevy_xtoon::analysis::{
+    AnalysisExecution, AnalysisSettings, AnalysisStats, AnalysisStatus, MeshAnalysisMessage,
+    MeshAnalysisRegistry,
+};
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::style::SaliencyHighlight;
 use xtoon_dev::showcase::triangle_mesh;
@@ -87,9 +97,11 @@ fn percentiles(sorted: &[Duration]) -> String {
 fn main() {
     let mut args = std::env::args().skip(1);
     let mut multi_threaded = false;
+    let mut no_threads = false;
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--multi-threaded" => multi_threaded = true,
+            "--no-threads" => no_threads = true,
             "--screenshot" => match args.next() {
                 Some(path) => println!(
                     "note: stall_probe is headless and renders nothing; --screenshot {path} ignored"
@@ -101,7 +113,7 @@ fn main() {
             },
             other => {
                 eprintln!(
-                    "unknown argument `{other}`; usage: stall_probe [--multi-threaded] [--screenshot <PNG>]"
+                    "unknown argument `{other}`; usage: stall_probe [--multi-threaded] [--no-threads] [--screenshot <PNG>]"
                 );
                 std::process::exit(2);
             }
@@ -120,7 +132,16 @@ fn main() {
 
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, AssetPlugin::default(), MeshPlugin))
-        .add_plugins(XToonPlugin::default())
+        .add_plugins(XToonPlugin {
+            analysis: AnalysisSettings {
+                execution: if no_threads {
+                    AnalysisExecution::MainThread
+                } else {
+                    AnalysisExecution::Auto
+                },
+                ..default()
+            },
+        })
         .init_resource::<Outcome>()
         .add_systems(Last, watch);
     if !multi_threaded {
@@ -143,11 +164,16 @@ fn main() {
         }
     }
     println!(
-        "executor: {}",
+        "executor: {}; analysis: {}",
         if multi_threaded {
             "multi-threaded"
         } else {
             "single-threaded"
+        },
+        if no_threads {
+            "main thread (--no-threads)"
+        } else {
+            "own threads"
         }
     );
     let handle = app.world_mut().resource_mut::<Assets<Mesh>>().add(mesh);
@@ -177,11 +203,22 @@ fn main() {
     // Worst frame per stage the frame started in: attach, snapshot, task, insert.
     let mut stage_max = [Duration::ZERO; 4];
     let mut stage = 0;
+    // --no-threads: the frame that ran the analysis, and the worst of all the others.
+    let mut analysis_frames = 0usize;
+    let mut analysis_frame = Duration::ZERO;
+    let mut other_max = Duration::ZERO;
     let outcome = loop {
+        let runs_before = app.world().resource::<AnalysisStats>().main_thread_runs;
         let spent = frame(&mut app);
         analyzing_max = analyzing_max.max(spent);
         analyzing_times.push(spent);
         frames += 1;
+        if app.world().resource::<AnalysisStats>().main_thread_runs > runs_before {
+            analysis_frames += 1;
+            analysis_frame = analysis_frame.max(spent);
+        } else {
+            other_max = other_max.max(spent);
+        }
         if let Some(message) = app.world_mut().resource_mut::<Outcome>().0.take() {
             stage_max[3] = stage_max[3].max(spent);
             break Some((message, started.elapsed()));
@@ -244,12 +281,27 @@ fn main() {
         ms(stage_max[2]),
         ms(stage_max[3])
     );
-    let quarter = analyzing_max < analysis / 4;
-    let relative = analyzing_max <= (idle_max * 3).max(STALL_FLOOR);
     let enough = frames >= 10;
-    println!(
-        "criteria: worst < analysis/4: {quarter}; worst <= max(3 x idle, 4 ms): {relative}; >= 10 frames: {enough}"
-    );
+    let passed = if no_threads {
+        let relative = other_max <= (idle_max * 3).max(STALL_FLOOR);
+        let one = analysis_frames == 1;
+        println!(
+            "main thread: the analysis frame {:.3} ms, worst other frame {:.3} ms",
+            ms(analysis_frame),
+            ms(other_max)
+        );
+        println!(
+            "criteria (--no-threads): one analysis frame: {one}; other frames <= max(3 x idle, 4 ms): {relative}; >= 10 frames: {enough}"
+        );
+        one && relative && enough
+    } else {
+        let quarter = analyzing_max < analysis / 4;
+        let relative = analyzing_max <= (idle_max * 3).max(STALL_FLOOR);
+        println!(
+            "criteria: worst < analysis/4: {quarter}; worst <= max(3 x idle, 4 ms): {relative}; >= 10 frames: {enough}"
+        );
+        quarter && relative && enough
+    };
     println!(
         "stall: idle_max_ms={:.3} analysing_max_ms={:.3} analysis_ms={:.1} frames={}",
         ms(idle_max),
@@ -257,7 +309,7 @@ fn main() {
         ms(analysis),
         frames
     );
-    if !(quarter && relative && enough) {
+    if !passed {
         std::process::exit(1);
     }
 }

@@ -39,7 +39,7 @@ use bevy::shader::Shader;
 
 use crate::analysis::{
     AnalysisSettings, AnalysisStats, MeshAnalysisMessage, MeshAnalysisRegistry,
-    RequestMeshAnalysis, run_analysis,
+    RequestMeshAnalysis, run_analysis, start_analysis_pool,
 };
 use crate::geometry::{CurvatureMethod, CurvatureNormalization, SaliencyMode, SaliencyOptions};
 use crate::gltf::has_xtoon_attributes;
@@ -59,6 +59,35 @@ pub enum XToonSystems {
     Styles,
     /// Mesh snapshots, analysis tasks and attribute inserts.
     Analysis,
+}
+
+/// The factor from logical to physical pixels that the styles' pixel sizes (the screen-tone
+/// tile, the gradation extent: [`XToonMaterial::screen_tile_px`]) are multiplied by: the
+/// largest scale factor among the active cameras' render targets (a window's
+/// `scale_factor()`, an image target's `ImageRenderTarget::scale_factor`), 1 without a
+/// camera. Styles state those sizes in logical pixels, so a screen tone has the same size
+/// on a high-DPI screen. Materials are shared, so two windows with different scale factors
+/// both get the largest one.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct XToonScaleFactor(pub f32);
+
+impl Default for XToonScaleFactor {
+    fn default() -> Self {
+        XToonScaleFactor(1.0)
+    }
+}
+
+/// Keeps [`XToonScaleFactor`] at the cameras' largest target scale factor; changes it (and so
+/// restyles) only when that value changes.
+fn follow_scale_factor(cameras: Query<&Camera>, mut scale: ResMut<XToonScaleFactor>) {
+    let factor = cameras
+        .iter()
+        .filter(|camera| camera.is_active)
+        .filter_map(Camera::target_scaling_factor)
+        .filter(|factor| factor.is_finite() && *factor > 0.0)
+        .reduce(f32::max)
+        .unwrap_or(1.0);
+    scale.set_if_neq(XToonScaleFactor(factor));
 }
 
 /// Adds [`XToonMaterial`], the style components of [`crate::style`] and the geometry
@@ -111,6 +140,17 @@ impl XToonPlugin {
         self.analysis.threads = threads;
         self
     }
+
+    /// Where the analysis runs: own threads, Bevy's async compute pool or the main thread
+    /// ([`AnalysisExecution::Auto`](crate::analysis::AnalysisExecution::Auto) by default:
+    /// threads where they can start, the main thread on wasm32).
+    pub fn with_analysis_execution(
+        mut self,
+        execution: crate::analysis::AnalysisExecution,
+    ) -> Self {
+        self.analysis.execution = execution;
+        self
+    }
 }
 
 impl Plugin for XToonPlugin {
@@ -154,6 +194,7 @@ impl Plugin for XToonPlugin {
             .init_resource::<StyleMaterials>()
             .init_resource::<ToneVolumeLibrary>()
             .init_resource::<StyleRegistry>()
+            .init_resource::<XToonScaleFactor>()
             .add_message::<MeshAnalysisMessage>()
             .add_message::<RequestMeshAnalysis>()
             .register_type::<TonePattern>()
@@ -164,6 +205,12 @@ impl Plugin for XToonPlugin {
                 (XToonSystems::Styles, XToonSystems::Analysis)
                     .chain()
                     .before(AssetEventSystems),
+            )
+            .add_systems(
+                PostUpdate,
+                follow_scale_factor
+                    .after(bevy::camera::CameraUpdateSystems)
+                    .before(XToonSystems::Styles),
             )
             .add_systems(
                 PostUpdate,
@@ -179,9 +226,8 @@ impl Plugin for XToonPlugin {
         register_builtin_styles(app);
         let world = app.world_mut();
         let settings = world.resource::<AnalysisSettings>().clone();
-        if let Err(error) = world
-            .resource_mut::<MeshAnalysisRegistry>()
-            .thread_pool(&settings)
+        if let Err(error) =
+            start_analysis_pool(&mut world.resource_mut::<MeshAnalysisRegistry>(), &settings)
         {
             // Reported again, per mesh, when an analysis needs the pool.
             warn!("bevy_xtoon: {error}");

@@ -10,12 +10,16 @@
 //!    [`AnalysisSettings::snapshot_budget`] per frame, so even a mesh of millions of
 //!    vertices never stalls a frame on the copy.
 //! 2. **Task** on the analysis pool (its own rayon pool, created with the plugin, one thread
-//!    fewer than the cores, in Linux's `SCHED_IDLE` class by default:
-//!    [`AnalysisSettings::threads`], [`AnalysisSettings::background_priority`]):
-//!    [`analyze_geometry`] welds the surface, estimates curvature and, only if a style
-//!    needs it, saliency. Jobs are queued on the pool directly rather than through Bevy's
-//!    async compute pool, whose normal-priority thread, once woken, held the main thread's
-//!    core for milliseconds on a 2-core machine.
+//!    fewer than the cores, in Linux's `SCHED_IDLE` class by default, at the lowest thread
+//!    priority elsewhere: [`AnalysisSettings::threads`],
+//!    [`AnalysisSettings::background_priority`]): [`analyze_geometry`] welds the surface,
+//!    estimates curvature and, only if a style needs it, saliency. Jobs are queued on the
+//!    pool directly rather than through Bevy's async compute pool, whose normal-priority
+//!    thread, once woken, held the main thread's core for milliseconds on a 2-core
+//!    machine. Where threads are unavailable (wasm32) the task runs inside the analysis
+//!    system instead, a whole mesh at a time within
+//!    [`AnalysisSettings::main_thread_budget`]; [`AnalysisSettings::execution`] selects
+//!    either (or Bevy's async compute pool) everywhere.
 //! 3. **Insert** (main thread, O(1)): the result vectors are moved into the mesh, and a
 //!    [`MeshAnalysisMessage`] goes out.
 //!
@@ -46,8 +50,8 @@ use bevy::mesh::PrimitiveTopology;
 use bevy::prelude::*;
 
 pub use registry::MeshAnalysisRegistry;
-pub(crate) use scheduler::run_analysis;
-pub use settings::{AnalysisSettings, default_analysis_threads};
+pub(crate) use scheduler::{run_analysis, start_analysis_pool};
+pub use settings::{AnalysisExecution, AnalysisSettings, default_analysis_threads};
 pub use xtoon_geometry::{
     AnalysisOptions, AnalyzeError, GeometryAttributes, GeometryNeeds, analyze_geometry,
 };
@@ -149,6 +153,12 @@ pub struct AnalysisStats {
     pub cancelled: u64,
     /// Finished results dropped because the mesh no longer matched them.
     pub stale_discarded: u64,
+    /// Analyses run inside the frame ([`AnalysisExecution::MainThread`]), a subset of
+    /// `tasks_started`.
+    pub main_thread_runs: u64,
+    /// Analyses run on Bevy's async compute pool ([`AnalysisExecution::AsyncCompute`]), a
+    /// subset of `tasks_started`.
+    pub async_compute_runs: u64,
 }
 
 /// Where a mesh is in its analysis.

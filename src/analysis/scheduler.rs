@@ -12,12 +12,87 @@ use bevy::prelude::*;
 
 use super::registry::{MeshEntry, Phase, Preparing, RunningTask, SNAPSHOT_CHUNK, Snapshot};
 use super::{
-    AnalysisError, AnalysisSettings, AnalysisStats, AnalyzeError, GeometryAttributes,
-    GeometryNeeds, MeshAnalysisMessage, MeshAnalysisRegistry, RequestMeshAnalysis,
+    AnalysisError, AnalysisExecution, AnalysisSettings, AnalysisStats, AnalyzeError,
+    GeometryAttributes, GeometryNeeds, MeshAnalysisMessage, MeshAnalysisRegistry,
+    RequestMeshAnalysis,
 };
 use crate::background::{BackgroundJob, JobPoll};
 use crate::quantity::{Quantity, present_in, vertex_attribute};
 use xtoon_geometry::analyze_geometry_cancellable;
+
+/// Whether this target can start threads at all (wasm32 without threads cannot: rayon's
+/// and Bevy's pools fall back to the calling thread there).
+const THREADS_AVAILABLE: bool = !cfg!(target_arch = "wasm32");
+
+/// Where this frame's new work goes, resolved from [`AnalysisSettings::execution`].
+pub(super) enum Runner {
+    /// The analysis's own pool (`None`: rayon's global pool).
+    Pool(Option<Arc<rayon::ThreadPool>>),
+    /// Bevy's `AsyncComputeTaskPool`.
+    AsyncCompute,
+    /// Inside the analysis system, within the main-thread budget.
+    MainThread,
+}
+
+/// The analysis system's memory of the platform: whether creating the pool failed under
+/// [`AnalysisExecution::Auto`], so that the main thread is used from then on.
+#[derive(Default)]
+pub(crate) struct ExecutionState {
+    pool_failed: bool,
+}
+
+fn runner(
+    registry: &mut MeshAnalysisRegistry,
+    settings: &AnalysisSettings,
+    state: &mut ExecutionState,
+) -> Result<Runner, AnalysisError> {
+    match settings.execution {
+        AnalysisExecution::Threads => registry.thread_pool(settings).map(Runner::Pool),
+        AnalysisExecution::MainThread => Ok(Runner::MainThread),
+        AnalysisExecution::AsyncCompute => Ok(
+            if THREADS_AVAILABLE && bevy::tasks::AsyncComputeTaskPool::try_get().is_some() {
+                Runner::AsyncCompute
+            } else {
+                Runner::MainThread
+            },
+        ),
+        AnalysisExecution::Auto => {
+            if !THREADS_AVAILABLE || state.pool_failed {
+                return Ok(Runner::MainThread);
+            }
+            match registry.thread_pool(settings) {
+                Ok(pool) => Ok(Runner::Pool(pool)),
+                Err(error) => {
+                    state.pool_failed = true;
+                    warn!(
+                        "bevy_xtoon: {error}; meshes are analysed on the main thread instead \
+                         (AnalysisExecution::MainThread)"
+                    );
+                    Ok(Runner::MainThread)
+                }
+            }
+        }
+    }
+}
+
+/// Creates the analysis pool while the app is built, where the settings will use it, so
+/// that no frame pays for starting threads. A failure is only reported here: under
+/// [`AnalysisExecution::Auto`] the analysis then runs on the main thread, under
+/// [`AnalysisExecution::Threads`] each analysis fails with it.
+pub(crate) fn start_analysis_pool(
+    registry: &mut MeshAnalysisRegistry,
+    settings: &AnalysisSettings,
+) -> Result<(), AnalysisError> {
+    let wanted = match settings.execution {
+        AnalysisExecution::Threads => true,
+        AnalysisExecution::Auto => THREADS_AVAILABLE,
+        AnalysisExecution::AsyncCompute | AnalysisExecution::MainThread => false,
+    };
+    if wanted {
+        registry.thread_pool(settings)?;
+    }
+    Ok(())
+}
 
 /// Cancels in-flight work; counts it.
 pub(super) fn cancel(entry: &mut MeshEntry, stats: &mut AnalysisStats) {
@@ -40,8 +115,10 @@ pub(crate) fn run_analysis(
     mut requests: MessageReader<RequestMeshAnalysis>,
     mut messages: MessageWriter<MeshAnalysisMessage>,
     mut stats: ResMut<AnalysisStats>,
+    mut state: Local<ExecutionState>,
 ) {
     let registry = &mut *registry;
+    let state = &mut *state;
     for event in mesh_events.read() {
         match *event {
             AssetEvent::Modified { id } => {
@@ -87,6 +164,8 @@ pub(crate) fn run_analysis(
         }
     }
     if settings.is_changed() && !settings.is_added() {
+        // New settings may name a pool that can be created.
+        state.pool_failed = false;
         // E.g. automatic analysis switched on: every known mesh may need work now.
         registry.dirty.extend(registry.entries.keys().copied());
     }
@@ -99,11 +178,26 @@ pub(crate) fn run_analysis(
     if !registry.dirty.is_empty() {
         let dirty: Vec<AssetId<Mesh>> = registry.dirty.drain().collect();
         for id in dirty {
-            evaluate(registry, id, &settings, &meshes, &mut messages, &mut stats);
+            evaluate(
+                registry,
+                id,
+                &settings,
+                state,
+                &meshes,
+                &mut messages,
+                &mut stats,
+            );
         }
     }
     if !registry.busy.is_empty() {
-        advance(registry, &settings, &mut meshes, &mut messages, &mut stats);
+        advance(
+            registry,
+            &settings,
+            state,
+            &mut meshes,
+            &mut messages,
+            &mut stats,
+        );
     }
 }
 
@@ -137,6 +231,7 @@ fn evaluate(
     registry: &mut MeshAnalysisRegistry,
     id: AssetId<Mesh>,
     settings: &AnalysisSettings,
+    state: &mut ExecutionState,
     meshes: &Assets<Mesh>,
     messages: &mut MessageWriter<MeshAnalysisMessage>,
     stats: &mut AnalysisStats,
@@ -197,8 +292,8 @@ fn evaluate(
             return;
         }
     };
-    let pool = match registry.thread_pool(settings) {
-        Ok(pool) => pool,
+    let runner = match runner(registry, settings, state) {
+        Ok(runner) => runner,
         Err(error) => {
             if let Some(entry) = registry.entries.get_mut(&id) {
                 fail(id, entry, error, messages, stats);
@@ -224,8 +319,19 @@ fn evaluate(
         (positions, indices)
     };
     // Touching the pages is the slow part; it runs on the analysis pool (at background
-    // priority) so that it never competes with the app's threads for a core.
-    let task = BackgroundJob::spawn_on(pool.as_deref(), allocate);
+    // priority) so that it never competes with the app's threads for a core. Without
+    // threads the buffers are zero pages mapped lazily (`vec!` of zeros), so the faults are
+    // spread over the budgeted snapshot chunks instead.
+    let task = match runner {
+        Runner::Pool(pool) => BackgroundJob::spawn_on(pool.as_deref(), allocate),
+        Runner::AsyncCompute => BackgroundJob::spawn_async_compute(allocate),
+        Runner::MainThread => BackgroundJob::inline(move || {
+            (
+                vec![[0.0f32; 3]; vertex_count],
+                index_count.map(|count| vec![0u32; count]),
+            )
+        }),
+    };
     entry.phase = Phase::Preparing(Preparing {
         needs: missing,
         task,
@@ -263,11 +369,14 @@ fn snapshot_sizes(mesh: &Mesh) -> Result<(usize, Option<usize>), AnalysisError> 
 fn advance(
     registry: &mut MeshAnalysisRegistry,
     settings: &AnalysisSettings,
+    state: &mut ExecutionState,
     meshes: &mut Assets<Mesh>,
     messages: &mut MessageWriter<MeshAnalysisMessage>,
     stats: &mut AnalysisStats,
 ) {
     let started = Instant::now();
+    // Whether this frame already ran an analysis on the main thread.
+    let mut ran_inline = false;
     let busy: Vec<AssetId<Mesh>> = registry.busy.iter().copied().collect();
     for id in busy {
         let Some(entry) = registry.entries.get_mut(&id) else {
@@ -308,8 +417,8 @@ fn advance(
                         let Phase::Snapshot(snapshot) = std::mem::take(&mut entry.phase) else {
                             continue;
                         };
-                        let pool = match registry.thread_pool(settings) {
-                            Ok(pool) => pool,
+                        let runner = match runner(registry, settings, state) {
+                            Ok(runner) => runner,
                             Err(error) => {
                                 if let Some(entry) = registry.entries.get_mut(&id) {
                                     fail(id, entry, error, messages, stats);
@@ -321,8 +430,14 @@ fn advance(
                         let Some(entry) = registry.entries.get_mut(&id) else {
                             continue;
                         };
-                        entry.phase =
-                            Phase::Running(spawn_task(*snapshot, entry.generation, settings, pool));
+                        stats.async_compute_runs +=
+                            u64::from(matches!(runner, Runner::AsyncCompute));
+                        entry.phase = Phase::Running(spawn_task(
+                            *snapshot,
+                            entry.generation,
+                            settings,
+                            runner,
+                        ));
                         stats.tasks_started += 1;
                     }
                     Err(Restart) => {
@@ -334,6 +449,16 @@ fn advance(
                 }
             }
             Phase::Running(running) => {
+                if running.task.is_deferred() {
+                    // Main-thread analysis: whole meshes, while the frame's budget lasts
+                    // (the first one of a frame always runs, so work always progresses).
+                    if ran_inline && started.elapsed() >= settings.main_thread_budget {
+                        continue;
+                    }
+                    ran_inline = true;
+                    running.task.run_deferred();
+                    stats.main_thread_runs += 1;
+                }
                 let (result, elapsed) = match running.task.poll() {
                     JobPoll::Pending => continue,
                     JobPoll::Done(outcome) => outcome,
@@ -500,7 +625,7 @@ fn spawn_task(
     snapshot: Snapshot,
     generation: u64,
     settings: &AnalysisSettings,
-    pool: Option<Arc<rayon::ThreadPool>>,
+    runner: Runner,
 ) -> RunningTask {
     let cancel = Arc::new(AtomicBool::new(false));
     let flag = cancel.clone();
@@ -526,7 +651,11 @@ fn spawn_task(
         .map_err(AnalysisError::Analyze);
         (result, start.elapsed())
     };
-    let task = BackgroundJob::spawn_on(pool.as_deref(), work);
+    let task = match runner {
+        Runner::Pool(pool) => BackgroundJob::spawn_on(pool.as_deref(), work),
+        Runner::AsyncCompute => BackgroundJob::spawn_async_compute(work),
+        Runner::MainThread => BackgroundJob::deferred(work),
+    };
     RunningTask {
         needs,
         generation,

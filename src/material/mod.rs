@@ -253,8 +253,11 @@ pub struct XToonMaterial {
     pub z_remap: AxisRemap,
     /// Depths used by [`YAxis::Depth`] and [`ZAxis::OutFocus`].
     pub depth_range: DepthRange,
-    /// Screen-tone tile size in pixels, for [`XAxis::ScreenX`] / [`YAxis::ScreenY`];
-    /// 0 (or less) spans the whole viewport instead of repeating (gradation tone).
+    /// Screen-tone tile size in physical pixels, for [`XAxis::ScreenX`] /
+    /// [`YAxis::ScreenY`]; 0 (or less) spans the whole viewport instead of repeating
+    /// (gradation tone). Styles give it in logical pixels: the plugin multiplies it by
+    /// [`XToonScaleFactor`](crate::plugin::XToonScaleFactor) when it makes a style's
+    /// material.
     pub screen_tile_px: f32,
     /// How several lights are combined.
     pub light_combine: LightCombine,

@@ -267,6 +267,7 @@ pub(crate) fn register_builtin_styles(app: &mut App) {
 #[derive(SystemParam)]
 pub(crate) struct StyleMaterialAssets<'w> {
     registry: Res<'w, StyleRegistry>,
+    scale: Res<'w, crate::plugin::XToonScaleFactor>,
     library: ResMut<'w, ToneVolumeLibrary>,
     images: Res<'w, Assets<Image>>,
     cache: ResMut<'w, StyleMaterials>,
@@ -274,10 +275,18 @@ pub(crate) struct StyleMaterialAssets<'w> {
 }
 
 /// Keeps the [`StyleSources`] entry of style `S` up to date on every entity whose `S` was
-/// added, changed or removed.
+/// added, changed or removed, and on every entity with `S` when the pixel scale
+/// ([`XToonScaleFactor`](crate::plugin::XToonScaleFactor)) changed.
+#[allow(
+    clippy::type_complexity,
+    reason = "the changed styles and all styles, one of them used per run"
+)]
 fn collect_style<S: XToonStyle>(
     mut commands: Commands,
-    mut changed: Query<(Entity, &S, Option<&mut StyleSources>), Changed<S>>,
+    mut styles: ParamSet<(
+        Query<(Entity, &S, Option<&mut StyleSources>), Changed<S>>,
+        Query<(Entity, &S, Option<&mut StyleSources>)>,
+    )>,
     mut removed: RemovedComponents<S>,
     mut sources: Query<&mut StyleSources, Without<S>>,
     mut assets: StyleMaterialAssets,
@@ -288,36 +297,57 @@ fn collect_style<S: XToonStyle>(
             sources.remove(type_id);
         }
     }
-    for (entity, style, sources) in &mut changed {
-        let volume = style
-            .tone_volume()
-            .cloned()
-            .unwrap_or_else(|| assets.library.handle(style.volume_source(), &assets.images));
-        let material = assets
-            .cache
-            .get_or_add(style.material(volume), &mut assets.materials);
-        let entry = StyleEntry {
-            type_id,
-            order: assets.registry.order(type_id),
-            name: style.name(),
-            priority: style.priority(),
-            needs: style.needs(),
-            material,
-        };
-        let Some(mut sources) = sources else {
-            let mut sources = StyleSources::default();
-            sources.set(entry);
-            commands.entity(entity).try_insert(sources);
-            continue;
-        };
-        if sources.entries.contains(&entry) {
-            continue;
+    if assets.scale.is_changed() {
+        for (entity, style, sources) in &mut styles.p1() {
+            collect_one(&mut commands, entity, style, sources, &mut assets, type_id);
         }
+    } else {
+        for (entity, style, sources) in &mut styles.p0() {
+            collect_one(&mut commands, entity, style, sources, &mut assets, type_id);
+        }
+    }
+}
+
+/// Turns one entity's `S` into its material and records it in the entity's sources.
+fn collect_one<S: XToonStyle>(
+    commands: &mut Commands,
+    entity: Entity,
+    style: &S,
+    sources: Option<Mut<StyleSources>>,
+    assets: &mut StyleMaterialAssets,
+    type_id: TypeId,
+) {
+    let volume = style
+        .tone_volume()
+        .cloned()
+        .unwrap_or_else(|| assets.library.handle(style.volume_source(), &assets.images));
+    let mut material = style.material(volume);
+    // Styles give pixel sizes in logical pixels; the shader works in physical ones.
+    if material.screen_tile_px > 0.0 {
+        material.screen_tile_px *= assets.scale.0;
+    }
+    let material = assets.cache.get_or_add(material, &mut assets.materials);
+    let entry = StyleEntry {
+        type_id,
+        order: assets.registry.order(type_id),
+        name: style.name(),
+        priority: style.priority(),
+        needs: style.needs(),
+        material,
+    };
+    let Some(mut sources) = sources else {
+        let mut sources = StyleSources::default();
         sources.set(entry);
-        let conflicting = sources.conflicting();
-        if !conflicting.is_empty() {
-            let winner = sources.entries[0].name;
-            warn!("bevy_xtoon: entity {entity} has several styles {conflicting:?}; using {winner}");
-        }
+        commands.entity(entity).try_insert(sources);
+        return;
+    };
+    if sources.entries.contains(&entry) {
+        return;
+    }
+    sources.set(entry);
+    let conflicting = sources.conflicting();
+    if !conflicting.is_empty() {
+        let winner = sources.entries[0].name;
+        warn!("bevy_xtoon: entity {entity} has several styles {conflicting:?}; using {winner}");
     }
 }

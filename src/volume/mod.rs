@@ -40,7 +40,7 @@ pub mod presets;
 
 pub use error::{VolumeError, VolumeFault};
 pub use file::SliceLayout;
-pub use loader::{ToneVolumeLoader, ToneVolumeLoaderSettings, ToneVolumePlugin};
+pub use loader::{ToneVolumeLimit, ToneVolumeLoader, ToneVolumeLoaderSettings, ToneVolumePlugin};
 pub use presets::{Preset, write_preset_sheets, write_presets};
 
 use bevy::asset::RenderAssetUsages;
@@ -51,7 +51,10 @@ use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 use image::RgbaImage;
 
 /// Largest extent per axis, in texels: wgpu's default `max_texture_dimension_3d` (2048),
-/// the limit every wgpu device supports without asking for more.
+/// the limit every WebGPU device supports without asking for more. WebGL2 allows 256: the
+/// asset loader also checks the render device's own limit ([`ToneVolumeLimit`]) and rejects
+/// a larger volume, naming the file and the limit; a volume built in code and added as an
+/// `Image` must fit the device itself (`RenderDevice::limits().max_texture_dimension_3d`).
 pub const MAX_VOLUME_DIMENSION: u32 = 2048;
 
 /// How texels are filtered, on all three axes alike.

@@ -26,12 +26,13 @@ use bevy::{
             CachedPipelineState, PipelineCache, PollType, TextureFormat, TextureUsages,
         },
         renderer::{RenderAdapterInfo, RenderDevice},
+        settings::{RenderCreation, WgpuLimits, WgpuSettings, WgpuSettingsPriority},
         view::{
             Msaa,
             screenshot::{Screenshot, ScreenshotCaptured},
         },
     },
-    shader::ShaderCacheError,
+    shader::{Shader, ShaderCacheError},
     window::ExitCondition,
 };
 use thiserror::Error;
@@ -98,9 +99,15 @@ fn record_render_error(
 /// compilation, no file watching, and logging only when `XTOON_LOG` is set
 /// (the global logger can only be installed once per process).
 pub fn headless_plugins() -> PluginGroupBuilder {
+    headless_plugins_with(WgpuSettings::default())
+}
+
+/// [`headless_plugins`] with the device created from `settings` (e.g. [`webgl2_settings`]).
+pub fn headless_plugins_with(settings: WgpuSettings) -> PluginGroupBuilder {
     let group = DefaultPlugins
         .build()
         .set(RenderPlugin {
+            render_creation: RenderCreation::Automatic(Box::new(settings)),
             synchronous_pipeline_compilation: true,
             ..default()
         })
@@ -134,6 +141,18 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
+/// A device limited as a browser's WebGL2 is: `Limits::downlevel_webgl2_defaults()` (no
+/// storage buffers, so lights go through uniform buffers; 3D textures of at most 256 texels
+/// per axis) and only the features WebGL2 has in common with every device (none requested).
+/// Natively this proves the limits, not the GL backend or a browser.
+pub fn webgl2_settings() -> WgpuSettings {
+    WgpuSettings {
+        priority: WgpuSettingsPriority::WebGL2,
+        limits: WgpuLimits::downlevel_webgl2_defaults(),
+        ..default()
+    }
+}
+
 /// Whether a missing GPU adapter is a failure (`XTOON_REQUIRE_GPU=1`, as CI sets) rather than
 /// a reason to skip a render test.
 pub fn gpu_required() -> bool {
@@ -158,9 +177,18 @@ impl HeadlessRenderer {
     /// Bevy panics while building its renderer when no adapter exists; that
     /// panic is caught here and returned as [`CaptureError::NoAdapter`].
     pub fn with_setup(setup: impl FnOnce(&mut App)) -> Result<Self, CaptureError> {
+        Self::with_settings(WgpuSettings::default(), setup)
+    }
+
+    /// [`HeadlessRenderer::with_setup`] with the device created from `settings`, e.g.
+    /// [`webgl2_settings`] to render under WebGL2's limits.
+    pub fn with_settings(
+        settings: WgpuSettings,
+        setup: impl FnOnce(&mut App),
+    ) -> Result<Self, CaptureError> {
         let built = catch_unwind(AssertUnwindSafe(|| {
             let mut app = App::new();
-            app.add_plugins(headless_plugins());
+            app.add_plugins(headless_plugins_with(settings));
             app
         }));
         let mut app = built.map_err(|payload| CaptureError::NoAdapter(panic_text(&*payload)))?;
@@ -293,7 +321,25 @@ impl HeadlessRenderer {
                 )));
             }
         }
-        Ok(cache.waiting_pipelines().count())
+        // A pipeline whose shader is the placeholder handle never compiles: Bevy queues such
+        // pipelines for features the device lacks (e.g. the sparse-buffer compute pipeline
+        // without storage buffers, under WebGL2's limits), so they are not waited for.
+        let placeholder = Handle::<Shader>::default().id();
+        let pipelines: Vec<_> = cache.pipelines().collect();
+        let never_compiles = |pipeline: &&bevy::render::render_resource::CachedPipeline| {
+            match &pipeline.descriptor {
+                bevy::render::render_resource::PipelineDescriptor::RenderPipelineDescriptor(
+                    descriptor,
+                ) => descriptor.vertex.shader.id() == placeholder,
+                bevy::render::render_resource::PipelineDescriptor::ComputePipelineDescriptor(
+                    descriptor,
+                ) => descriptor.shader.id() == placeholder,
+            }
+        };
+        Ok(cache
+            .waiting_pipelines()
+            .filter(|id| !pipelines.get(*id).is_some_and(never_compiles))
+            .count())
     }
 
     /// Runs frames until no pipeline is waiting to compile, failing on the
@@ -318,15 +364,22 @@ impl HeadlessRenderer {
     /// Settles the scene, renders one more frame and returns what `image`
     /// (a camera's render target) holds.
     pub fn capture(&mut self, image: &Handle<Image>) -> Result<CapturedFrame, CaptureError> {
+        self.capture_target(Self::target(image))
+    }
+
+    /// [`HeadlessRenderer::capture`] for a camera target given in full, e.g. an
+    /// `ImageRenderTarget` with a scale factor other than 1 (a screenshot of the image with
+    /// scale factor 1 names another target, which no camera draws).
+    pub fn capture_target(&mut self, target: RenderTarget) -> Result<CapturedFrame, CaptureError> {
         self.settle()?;
         let (sender, receiver) = mpsc::channel();
-        self.world_mut()
-            .spawn(Screenshot::image(image.clone()))
-            .observe(move |captured: On<ScreenshotCaptured>| {
+        self.world_mut().spawn(Screenshot(target)).observe(
+            move |captured: On<ScreenshotCaptured>| {
                 // The receiver outlives the capture loop; a send error means
                 // nobody waits any more.
                 let _ = sender.send(captured.image.clone());
-            });
+            },
+        );
         for _ in 0..CAPTURE_FRAME_LIMIT {
             self.update();
             self.check_health()?;
