@@ -1,7 +1,8 @@
 //! The types most apps need: `use bevy_xtoon::prelude::*;`.
 
 pub use crate::analysis::{
-    AnalysisSettings, AnalysisStats, GeometryNeeds, MeshAnalysisMessage, RequestMeshAnalysis,
+    AnalysisExecution, AnalysisSettings, AnalysisStats, GeometryNeeds, MeshAnalysisMessage,
+    RequestMeshAnalysis,
 };
 pub use crate::gltf::{GltfXToonAttributes, xtoon_gltf_plugin};
 pub use crate::material::{XToonMaterial, XToonMaterialPlugin};
