@@ -610,10 +610,16 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
         }
     })?;
     timings.weld = start.elapsed().as_secs_f64();
+    // Only the surface is needed from here on: the input's memory goes back before the
+    // estimator allocates its own.
+    let (vertex_count, triangle_count) = (loaded.vertex_count(), loaded.triangle_count());
+    drop(loaded);
 
-    // Saliency needs the mean curvature, so curvature is computed either way.
+    // Saliency needs the mean curvature, so curvature is computed either way. The CSV holds
+    // no principal directions, so they are not computed; the columns stay per surface
+    // vertex and rows are mapped to file vertices as they are written.
     let start = Instant::now();
-    let curvature = surface.curvature(args.method);
+    let mut curvature = surface.curvature_values(args.method);
     timings.curvature = start.elapsed().as_secs_f64();
 
     let mut columns: Vec<(&str, Vec<f32>)> = Vec::new();
@@ -621,10 +627,16 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
         match quantity {
             // The raw estimates, in the file's units, not the normalized attribute.
             Quantity::Curvature => {
-                columns.push(("k1", surface.scatter(&curvature.k1)));
-                columns.push(("k2", surface.scatter(&curvature.k2)));
-                columns.push(("mean", surface.scatter(&curvature.mean)));
-                columns.push(("gauss", surface.scatter(&curvature.gauss)));
+                columns.push(("k1", std::mem::take(&mut curvature.k1)));
+                columns.push(("k2", std::mem::take(&mut curvature.k2)));
+                // Saliency, after this arm, still reads the mean.
+                let mean = if args.attributes.contains(GeometryNeeds::SALIENCY) {
+                    curvature.mean.clone()
+                } else {
+                    std::mem::take(&mut curvature.mean)
+                };
+                columns.push(("mean", mean));
+                columns.push(("gauss", std::mem::take(&mut curvature.gauss)));
             }
             Quantity::Saliency => {
                 let options = SaliencyOptions {
@@ -640,50 +652,50 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
                         }
                     })?;
                 timings.saliency = Some(start.elapsed().as_secs_f64());
-                columns.push(("saliency", surface.scatter(&saliency)));
+                columns.push(("saliency", saliency));
             }
         }
     }
 
-    write_csv(&args.out, &columns, loaded.vertex_count()).map_err(|source| CliError::Write {
-        path: args.out.clone(),
-        source,
+    write_csv(&args.out, &columns, surface.original_to_surface()).map_err(|source| {
+        CliError::Write {
+            path: args.out.clone(),
+            source,
+        }
     })?;
 
     eprintln!(
         "xtoon: {}: {} vertices ({} after welding), {} triangles ({} degenerate skipped), {} curvature -> {}",
         args.mesh.display(),
-        loaded.vertex_count(),
+        vertex_count,
         surface.vertex_count(),
-        loaded.triangle_count(),
+        triangle_count,
         surface.dropped_face_count(),
         args.method.name(),
         args.out.display(),
     );
     if args.timings {
-        println!(
-            "{}",
-            timings_json(loaded.vertex_count(), loaded.triangle_count(), &timings)
-        );
+        println!("{}", timings_json(vertex_count, triangle_count, &timings));
     }
     Ok(())
 }
 
-/// Writes the header and one row per file vertex. `{}` prints the shortest decimal that
-/// reads back as the same `f32`.
-fn write_csv(path: &Path, columns: &[(&str, Vec<f32>)], rows: usize) -> std::io::Result<()> {
+/// Writes the header and one row per file vertex, `rows[i]` being the surface vertex of file
+/// vertex i whose values (`columns`, per surface vertex) it holds. `{}` prints the shortest
+/// decimal that reads back as the same `f32`.
+fn write_csv(path: &Path, columns: &[(&str, Vec<f32>)], rows: &[u32]) -> std::io::Result<()> {
     let mut out = BufWriter::new(File::create(path)?);
     let header: Vec<&str> = columns.iter().map(|(name, _)| *name).collect();
     writeln!(out, "{}", header.join(","))?;
     let mut line = String::new();
-    for row in 0..rows {
+    for &row in rows {
         line.clear();
         for (i, (_, values)) in columns.iter().enumerate() {
             if i > 0 {
                 line.push(',');
             }
             // Infallible: writing to a String.
-            let _ = write!(line, "{}", values[row]);
+            let _ = write!(line, "{}", values[row as usize]);
         }
         line.push('\n');
         out.write_all(line.as_bytes())?;

@@ -8,8 +8,11 @@
 //!   shortcut there that costs 8–26 % mean-curvature error on tori and ellipsoids).
 //! - [`CurvatureMethod::Smoothed`] (the default): the Rusinkiewicz estimate, averaged twice
 //!   over each vertex's 1-ring (a 2-ring support) with area × `(1 − d²/R²)²` weights, R set
-//!   by the local (root-mean-square) edge length. Raw per-face fits are noisy on irregular tessellations;
-//!   this averaging is what brings the error down there (see `docs/curvature.md`). For speed
+//!   by the local (root-mean-square) edge length, where the per-face fits scatter; where they
+//!   already agree (regular, sliver and graded meshes) it keeps the raw estimate, whose error
+//!   there is lower than the averaging's bias. Raw per-face fits are noisy on irregular
+//!   tessellations; this averaging is what brings the error down there (see
+//!   `docs/curvature.md`). For speed
 //!   it carries tensors as 3D world-space tensors with a second-order transport correction
 //!   instead of rotating frames per neighbour (see [`Transport`]); it agrees with the
 //!   frame-rotating formulation to four digits on every accuracy test.
@@ -29,7 +32,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::mesh::{Metric, PARALLEL_MIN, SurfaceMesh, par_map, vertex_chunk_len};
+use super::mesh::{Metric, PARALLEL_MIN, SurfaceMesh, VERTEX_CHUNK, par_map};
 
 mod batch;
 use batch::BATCH;
@@ -38,7 +41,9 @@ use batch::BATCH;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum CurvatureMethod {
     /// Rusinkiewicz tensors averaged over a small neighbourhood scaled to the local edge
-    /// length. Robust on irregular tessellations and noise: the default for shading.
+    /// length where the per-face fits scatter, raw where they agree. Robust on irregular
+    /// tessellations and noise, and as accurate as the raw fits on regular meshes: the
+    /// default for shading.
     #[default]
     Smoothed,
     /// Rusinkiewicz 2004 per-vertex tensors without averaging.
@@ -101,9 +106,10 @@ pub struct Curvature {
     /// Gaussian curvature K = k1 · k2.
     pub gauss: Vec<f32>,
     /// Unit principal direction of k1 (zero where the method gives none: Meyer, isolated
-    /// vertices).
+    /// vertices). Empty from [`SurfaceMesh::curvature_values`].
     pub dir1: Vec<Vec3>,
-    /// Unit principal direction of k2, `normal × dir1`.
+    /// Unit principal direction of k2, `normal × dir1`. Empty from
+    /// [`SurfaceMesh::curvature_values`].
     pub dir2: Vec<Vec3>,
 }
 
@@ -126,19 +132,49 @@ struct FaceFit {
 /// vanishes past the 1-ring.
 const SMOOTHING_RADIUS: f64 = 1.75;
 
+/// Where the raw tensor and its one-pass average disagree by less than this (relative
+/// Frobenius distance, [`smoothed_share`]) the default keeps the raw estimate ...
+const AGREE: f32 = 0.0005;
+/// ... and from this on it takes the smoothed one, blending linearly in between.
+const DISAGREE: f32 = 0.002;
+
+/// The share of the smoothed estimate in the default at a vertex whose raw world tensor is
+/// `raw` and whose one-pass ring average is `averaged` (both tangent to the vertex's plane):
+/// 0 where they agree to [`AGREE`] (the per-face fits already agree: a regular, sliver or
+/// graded mesh, where averaging would only add its O(h²) bias), 1 from [`DISAGREE`] on (the
+/// fits scatter: irregular tessellation, noise), linear in between. The disagreement is
+/// relative, so the choice does not depend on the mesh's scale.
+#[inline(always)]
+fn smoothed_share(raw: &Sym, averaged: &Sym) -> f32 {
+    let disagreement = sym_norm(&sym_sub(raw, averaged))
+        / (sym_norm(raw) + sym_norm(averaged) + f32::MIN_POSITIVE);
+    ((disagreement - AGREE) / (DISAGREE - AGREE)).clamp(0.0, 1.0)
+}
+
 impl SurfaceMesh {
     /// Runs `method` on this surface. Computes normals and areas on first use.
     pub fn curvature(&self, method: CurvatureMethod) -> Curvature {
+        self.curvature_with(method, true)
+    }
+
+    /// [`SurfaceMesh::curvature`] without the principal directions: `dir1` and `dir2` are
+    /// empty, every other value is bit-identical. For callers that need only the values
+    /// (`xtoon analyze`'s CSV, saliency): 24 bytes per vertex less to hold and write.
+    pub fn curvature_values(&self, method: CurvatureMethod) -> Curvature {
+        self.curvature_with(method, false)
+    }
+
+    fn curvature_with(&self, method: CurvatureMethod, directions: bool) -> Curvature {
         match method {
             CurvatureMethod::Rusinkiewicz => {
                 let tensors = self.rusinkiewicz_tensors();
-                self.principal_from_tensors(&tensors)
+                self.principal_from_tensors(&tensors, directions)
             }
-            CurvatureMethod::Smoothed => self.smoothed_curvature(),
-            CurvatureMethod::Meyer => self.meyer_curvature(),
+            CurvatureMethod::Smoothed => self.smoothed_curvature(directions),
+            CurvatureMethod::Meyer => self.meyer_curvature(directions),
             CurvatureMethod::Taubin => {
                 let tensors = self.taubin_tensors();
-                self.principal_from_tensors(&tensors)
+                self.principal_from_tensors(&tensors, directions)
             }
         }
     }
@@ -195,38 +231,52 @@ impl SurfaceMesh {
     /// twice over the 1-ring (the vertex included; two passes give a 2-ring support, and one
     /// leaves the noise test's cylinder at 46 % error) with weights `area_j · (1 − d²/R²)²`,
     /// R = [`SMOOTHING_RADIUS`] × the vertex's RMS edge length. A neighbour whose normal
-    /// turns away by 90° or more lies across a crease or fold and is left out.
-    fn smoothed_curvature(&self) -> Curvature {
+    /// turns away by 90° or more lies across a crease or fold and is left out. Each vertex
+    /// then blends its raw tensor and the twice-averaged one by [`smoothed_share`], from how
+    /// much the raw tensor and its one-pass average disagree.
+    fn smoothed_curvature(&self, directions: bool) -> Curvature {
         let metric = self.metric();
         let n = self.vertex_count();
         let normals = &metric.normals;
         let raw = self.raw_world_tensors();
-        // The first pass also computes the weights, which the later passes reuse.
-        let mut weights = vec![0.0f32; self.neighbors.len()];
+        // Each pass computes its weights again (about 3 % of the time) rather than keeping
+        // them: that would cost 24 bytes per vertex for the whole estimate.
         let mut tensors = vec![[0.0f32; 8]; n];
-        self.ring_chunks(&mut weights, &mut tensors)
-            .into_par_iter()
-            .for_each(|(vertices, ring_weights, out)| {
-                let base = self.neighbor_offsets[vertices.start] as usize;
-                for (v, out) in vertices.zip(out) {
-                    let span = self.neighbor_span(v);
-                    let ring_weights = &mut ring_weights[span.start - base..span.end - base];
-                    self.fill_smoothing_weights(metric, v, ring_weights);
-                    *out = self
-                        .smoothing_sum(metric, &raw, ring_weights, v)
-                        .mean_in_plane(normals[v]);
+        // Per vertex: the raw tensor in the vertex's frame and the weight of the smoothed one.
+        let mut own = vec![[0.0f32; 4]; n];
+        tensors
+            .par_chunks_mut(PARALLEL_MIN)
+            .zip(own.par_chunks_mut(PARALLEL_MIN))
+            .enumerate()
+            .for_each(|(chunk, (out, own))| {
+                let start = chunk * PARALLEL_MIN;
+                for ((v, out), own) in (start..).zip(out).zip(own) {
+                    *out = self.with_smoothing_weights(metric, v, |ring_weights| {
+                        self.smoothing_sum(metric, &raw, ring_weights, v)
+                            .mean_in_plane(normals[v])
+                    });
+                    let frame = Frame::new(normals[v]);
+                    let [a, b, c] = frame.tangent(&raw[v]);
+                    *own = [a, b, c, smoothed_share(&raw[v], out)];
                 }
             });
         drop(raw);
         // The second and last pass goes straight to principal curvatures.
-        Curvature::from_fn(n, self.scale, |v| {
+        Curvature::from_fn(n, self.scale, directions, |v| {
             let frame = Frame::new(normals[v]);
             if frame.n == Vec3::ZERO {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
-            let [kuu, kuw, kww] = self
-                .smoothing_sum(metric, &tensors, &weights[self.neighbor_span(v)], v)
-                .read(&frame);
+            let [kuu, kuw, kww] = self.with_smoothing_weights(metric, v, |ring_weights| {
+                self.smoothing_sum(metric, &tensors, ring_weights, v)
+                    .read(&frame)
+            });
+            let [a, b, c, alpha] = own[v];
+            let (kuu, kuw, kww) = (
+                a + alpha * (kuu - a),
+                b + alpha * (kuw - b),
+                c + alpha * (kww - c),
+            );
             let k = [f64::from(kuu), f64::from(kuw), f64::from(kww)];
             principal(
                 k,
@@ -242,21 +292,20 @@ impl SurfaceMesh {
     /// vertex's plane ([`Transport`]'s correction, applied per corner since the receiving
     /// normal is known).
     ///
-    /// Face-major within chunks of vertices ([`SurfaceMesh::faces_touching`]), so no
+    /// Face-major within chunks of vertices ([`SurfaceMesh::chunk_faces`]), so no
     /// per-face array is written: a chunk fits every face that touches it and adds it to
     /// those of its corners the chunk owns. Faces spanning two chunks are fitted by both;
-    /// chunks are large, so on meshes in any locality-preserving order that is a few per cent
+    /// chunks are large and the vertices are in a spatial order, so that is a few per cent
     /// of the faces. Faces are fitted eight at a time ([`batch`]).
     fn raw_world_tensors(&self) -> Vec<Sym> {
         let metric = self.metric();
         let normals = &metric.normals;
         let n = self.vertex_count();
         let mut raw = vec![[0.0f32; 8]; n];
-        let chunk_len = vertex_chunk_len(n);
-        raw.par_chunks_mut(chunk_len)
+        raw.par_chunks_mut(VERTEX_CHUNK)
             .enumerate()
             .for_each(|(chunk, out)| {
-                let start = chunk * chunk_len;
+                let start = chunk * VERTEX_CHUNK;
                 let owned = start as u32..(start + out.len()) as u32;
                 // Written before the adds read them, so that fresh pages are not first mapped
                 // to the shared zero page and then copied on write (with a TLB shoot-down
@@ -264,7 +313,7 @@ impl SurfaceMesh {
                 out.fill([0.0; 8]);
                 let mut batch: [&[u32; 3]; BATCH] = [&[0; 3]; BATCH];
                 let mut len = 0;
-                for face in self.faces_touching(owned.clone()) {
+                for face in self.chunk_faces(chunk) {
                     batch[len] = face;
                     len += 1;
                     if len == BATCH {
@@ -305,6 +354,29 @@ impl SurfaceMesh {
         sum
     }
 
+    /// Runs `f` on the smoothing weights of `v`'s 1-ring
+    /// ([`fill_smoothing_weights`](Self::fill_smoothing_weights)), held on the stack for
+    /// rings of up to 32 vertices.
+    #[inline(always)]
+    fn with_smoothing_weights<R>(
+        &self,
+        metric: &Metric,
+        v: usize,
+        f: impl FnOnce(&[f32]) -> R,
+    ) -> R {
+        let len = self.neighbor_span(v).len();
+        let mut stack = [0.0f32; 32];
+        let mut heap = Vec::new();
+        let weights: &mut [f32] = if len <= stack.len() {
+            &mut stack[..len]
+        } else {
+            heap.resize(len, 0.0);
+            &mut heap
+        };
+        self.fill_smoothing_weights(metric, v, weights);
+        f(weights)
+    }
+
     /// Smoothing weight of each 1-ring neighbour of `v`, into `out` (aligned with
     /// [`SurfaceMesh::neighbors`]): `area_j · (1 − d²/R²)²` within R = [`SMOOTHING_RADIUS`] ×
     /// the ring's root-mean-square edge length, zero beyond it and across a fold (normals 90°
@@ -337,28 +409,6 @@ impl SurfaceMesh {
                 0.0
             };
         }
-    }
-
-    /// Splits per-edge data (aligned with the flat neighbour array) and per-vertex data into
-    /// chunks of whole vertices, so that parallel tasks own disjoint ranges of both.
-    fn ring_chunks<'a, E, V>(
-        &self,
-        mut per_edge: &'a mut [E],
-        mut per_vertex: &'a mut [V],
-    ) -> Vec<(std::ops::Range<usize>, &'a mut [E], &'a mut [V])> {
-        let vertex_count = self.vertex_count();
-        let mut chunks = Vec::new();
-        for start in (0..vertex_count).step_by(PARALLEL_MIN) {
-            let end = (start + PARALLEL_MIN).min(vertex_count);
-            let edges = (self.neighbor_offsets[end] - self.neighbor_offsets[start]) as usize;
-            let (edge_head, edge_tail) = std::mem::take(&mut per_edge).split_at_mut(edges);
-            let (vertex_head, vertex_tail) =
-                std::mem::take(&mut per_vertex).split_at_mut(end - start);
-            chunks.push((start..end, edge_head, vertex_head));
-            per_edge = edge_tail;
-            per_vertex = vertex_tail;
-        }
-        chunks
     }
 
     /// Taubin 1995: M = Σ w_ij κ_ij T_ij T_ijᵀ over the 1-ring, with κ_ij the normal
@@ -413,7 +463,7 @@ impl SurfaceMesh {
         })
     }
 
-    fn meyer_curvature(&self) -> Curvature {
+    fn meyer_curvature(&self, directions: bool) -> Curvature {
         let metric = self.metric();
         let n = self.vertex_count();
         let mut laplace = vec![DVec3::ZERO; n];
@@ -444,7 +494,7 @@ impl SurfaceMesh {
             let defect = if self.boundary[v] { PI } else { 2.0 * PI } - angle_sum[v];
             (h, defect / area)
         };
-        let mut out = Curvature::from_fn(n, self.scale, |v| {
+        let mut out = Curvature::from_fn(n, self.scale, directions, |v| {
             let (h, kg) = mean_and_gauss(v);
             let disc = (h * h - kg).max(0.0).sqrt();
             (h + disc, h - disc, DVec3::ZERO, DVec3::ZERO)
@@ -458,9 +508,9 @@ impl SurfaceMesh {
     }
 
     /// Diagonalises each tangent tensor and converts to input units.
-    fn principal_from_tensors(&self, tensors: &[[f64; 3]]) -> Curvature {
+    fn principal_from_tensors(&self, tensors: &[[f64; 3]], directions: bool) -> Curvature {
         let normals = &self.metric().normals;
-        Curvature::from_fn(tensors.len(), self.scale, |v| {
+        Curvature::from_fn(tensors.len(), self.scale, directions, |v| {
             let normal = normals[v].as_dvec3();
             if normal == DVec3::ZERO {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
@@ -512,42 +562,67 @@ fn tangent_frame(n: DVec3) -> (DVec3, DVec3) {
 
 impl Curvature {
     /// Fills every output from `principal(v) = (k1, k2, d1, d2)` in normalised units,
-    /// converting to input units (`scale`: the normalisation's length unit).
+    /// converting to input units (`scale`: the normalisation's length unit); the direction
+    /// vectors stay empty unless `directions`.
     fn from_fn(
         n: usize,
         scale: f64,
+        directions: bool,
         principal: impl Fn(usize) -> (f64, f64, DVec3, DVec3) + Sync,
     ) -> Self {
         let inverse_scale = 1.0 / scale;
+        let direction_len = if directions { n } else { 0 };
         let mut out = Self {
             k1: vec![0.0; n],
             k2: vec![0.0; n],
             mean: vec![0.0; n],
             gauss: vec![0.0; n],
-            dir1: vec![Vec3::ZERO; n],
-            dir2: vec![Vec3::ZERO; n],
+            dir1: vec![Vec3::ZERO; direction_len],
+            dir2: vec![Vec3::ZERO; direction_len],
         };
-        (
-            out.k1.par_iter_mut(),
-            out.k2.par_iter_mut(),
-            out.mean.par_iter_mut(),
-            out.gauss.par_iter_mut(),
-            out.dir1.par_iter_mut(),
-            out.dir2.par_iter_mut(),
-        )
-            .into_par_iter()
-            .with_min_len(PARALLEL_MIN)
+        let Curvature {
+            k1,
+            k2,
+            mean,
+            gauss,
+            dir1,
+            dir2,
+        } = &mut out;
+        let (mut dir1, mut dir2) = (dir1.chunks_mut(PARALLEL_MIN), dir2.chunks_mut(PARALLEL_MIN));
+        let chunks: Vec<_> = k1
+            .chunks_mut(PARALLEL_MIN)
+            .zip(k2.chunks_mut(PARALLEL_MIN))
+            .zip(mean.chunks_mut(PARALLEL_MIN))
+            .zip(gauss.chunks_mut(PARALLEL_MIN))
             .enumerate()
-            .for_each(|(v, (k1_out, k2_out, mean, gauss, dir1, dir2))| {
-                let (k1, k2, d1, d2) = principal(v);
-                let (k1, k2) = (k1 * inverse_scale, k2 * inverse_scale);
-                *k1_out = finite_f32(k1);
-                *k2_out = finite_f32(k2);
-                *mean = finite_f32(0.5 * (k1 + k2));
-                *gauss = finite_f32(k1 * k2);
-                *dir1 = d1.as_vec3();
-                *dir2 = d2.as_vec3();
-            });
+            .map(|(c, (((k1, k2), mean), gauss))| {
+                (
+                    c * PARALLEL_MIN,
+                    k1,
+                    k2,
+                    mean,
+                    gauss,
+                    dir1.next(),
+                    dir2.next(),
+                )
+            })
+            .collect();
+        chunks.into_par_iter().for_each(
+            |(start, k1_out, k2_out, mean, gauss, mut dir1, mut dir2)| {
+                for i in 0..k1_out.len() {
+                    let (k1, k2, d1, d2) = principal(start + i);
+                    let (k1, k2) = (k1 * inverse_scale, k2 * inverse_scale);
+                    k1_out[i] = finite_f32(k1);
+                    k2_out[i] = finite_f32(k2);
+                    mean[i] = finite_f32(0.5 * (k1 + k2));
+                    gauss[i] = finite_f32(k1 * k2);
+                    if let (Some(dir1), Some(dir2)) = (dir1.as_deref_mut(), dir2.as_deref_mut()) {
+                        dir1[i] = d1.as_vec3();
+                        dir2[i] = d2.as_vec3();
+                    }
+                }
+            },
+        );
         out
     }
 }
@@ -596,6 +671,18 @@ fn rotate_into_plane(u: DVec3, v: DVec3, from: DVec3, to: DVec3) -> (DVec3, DVec
     // component along `to` needs removing, along the bisector of the two normals.
     let bisector = (from + to) / (1.0 + cos);
     (u - bisector * u.dot(to), v - bisector * v.dot(to))
+}
+
+#[inline(always)]
+fn sym_sub(a: &Sym, b: &Sym) -> Sym {
+    (f32x8::from(*a) - f32x8::from(*b)).to_array()
+}
+
+/// Frobenius norm of a symmetric tensor.
+#[inline(always)]
+fn sym_norm(m: &Sym) -> f32 {
+    (m[0] * m[0] + m[3] * m[3] + m[5] * m[5] + 2.0 * (m[1] * m[1] + m[2] * m[2] + m[4] * m[4]))
+        .sqrt()
 }
 
 /// Symmetric 3×3 tensor in world coordinates, components `xx xy xz yy yz zz`, then two

@@ -73,30 +73,81 @@ impl Default for WeldOptions {
 /// - coordinates are normalised: `(p - center) / scale` with `scale` the bounding-box diagonal,
 ///   so tolerances behave alike on a 1e-12 and a 1e20 model.
 ///
-/// Unreferenced (isolated) vertices are kept; they get a zero normal, zero area and zero
-/// curvature. All per-vertex data is indexed by *surface vertex*; use
-/// [`SurfaceMesh::scatter`] to get per-original-vertex values.
+/// From 32,768 vertices on, surface vertices are numbered in a spatial (Morton) order of
+/// their positions, whatever the input's order: estimators then read neighbouring data from
+/// neighbouring memory, and the same geometry gives the same surface (and, with the faces in
+/// the same order, the same bits) in any vertex order. Smaller meshes, which fit in cache anyway, keep the input order (each
+/// welded cluster at its first vertex). Faces are grouped by the vertex chunk of their lowest
+/// corner, in input order within a chunk.
+/// Unreferenced (isolated) vertices are kept; they get a
+/// zero normal, zero area and zero curvature. All per-vertex data is indexed by *surface
+/// vertex*; use [`SurfaceMesh::scatter`] to get per-original-vertex values.
 #[derive(Debug, Clone)]
 pub struct SurfaceMesh {
     pub(crate) positions: Vec<DVec3>,
+    /// Grouped by the [`VERTEX_CHUNK`] of their lowest corner, in input order within a chunk,
+    /// each in its input winding.
     pub(crate) faces: Vec<[u32; 3]>,
     pub(crate) original_to_surface: Vec<u32>,
     pub(crate) center: DVec3,
     pub(crate) scale: f64,
     pub(crate) input_triangles: usize,
-    /// CSR: faces incident to each vertex.
-    pub(crate) vertex_face_offsets: Vec<u32>,
-    pub(crate) vertex_faces: Vec<u32>,
-    /// Which corner (0, 1, 2) of `vertex_faces[i]` its vertex is, aligned with `vertex_faces`,
-    /// so per-vertex loops need not search the face for it.
-    pub(crate) vertex_corners: Vec<u8>,
-    /// CSR: distinct edge-neighbours of each vertex.
+    /// Per chunk of [`VERTEX_CHUNK`] vertices, the faces whose lowest corner is in it:
+    /// `faces[chunk_face_offsets[c]..chunk_face_offsets[c + 1]]`.
+    pub(crate) chunk_face_offsets: Vec<u32>,
+    /// CSR per chunk: the faces whose lowest corner lies in an earlier chunk and which have
+    /// a corner in this one, in face order.
+    pub(crate) spanning_offsets: Vec<u32>,
+    pub(crate) spanning_faces: Vec<u32>,
+    /// CSR: distinct edge-neighbours of each vertex, in increasing order.
     pub(crate) neighbor_offsets: Vec<u32>,
     pub(crate) neighbors: Vec<u32>,
     pub(crate) boundary: Vec<bool>,
+    /// Faces incident to each vertex (CSR), built on first use: the default estimator does
+    /// not need them, and they would cost 28 bytes per vertex for its whole run.
+    pub(crate) incidence: OnceLock<Incidence>,
     /// Normals and areas, computed on first use so that building the topology (the "weld"
     /// phase) and estimating curvature are timed and paid for separately.
     pub(crate) metric: OnceLock<Metric>,
+}
+
+/// Vertex-to-face incidence in CSR form, each vertex's faces in increasing order.
+#[derive(Debug, Clone)]
+pub(crate) struct Incidence {
+    offsets: Vec<u32>,
+    faces: Vec<u32>,
+}
+
+impl Incidence {
+    fn new(n: usize, faces: &[[u32; 3]]) -> Self {
+        let mut offsets = vec![0u32; n + 1];
+        for f in faces {
+            for &v in f {
+                offsets[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            offsets[i + 1] += offsets[i];
+        }
+        let mut fill = offsets[..n].to_vec();
+        let mut incident = vec![0u32; offsets[n] as usize];
+        for (fi, f) in faces.iter().enumerate() {
+            for &v in f {
+                let slot = &mut fill[v as usize];
+                incident[*slot as usize] = fi as u32;
+                *slot += 1;
+            }
+        }
+        Self {
+            offsets,
+            faces: incident,
+        }
+    }
+
+    #[inline]
+    fn of(&self, v: usize) -> &[u32] {
+        &self.faces[self.offsets[v] as usize..self.offsets[v + 1] as usize]
+    }
 }
 
 /// Per-vertex and per-corner metric data of a [`SurfaceMesh`].
@@ -112,6 +163,13 @@ pub(crate) struct Metric {
 
 /// Below this many items, rayon's scheduling costs more than it saves.
 pub(crate) const PARALLEL_MIN: usize = 4096;
+
+/// Vertices per chunk of the face-major sweeps ([`SurfaceMesh::chunk_faces`]) and of the
+/// other chunked parallel loops. Fixed, not derived from the thread count, so that the order
+/// in which every per-vertex sum is accumulated, and so every output bit, is the same on any
+/// number of threads. Large enough that the faces two chunks share (which both process) are
+/// a few per cent in the spatial vertex order, small enough for 2M vertices to make 64 tasks.
+pub(crate) const VERTEX_CHUNK: usize = 1 << 15;
 
 impl SurfaceMesh {
     /// Validates, welds with default [`WeldOptions`] and prepares `positions`/`indices`
@@ -132,13 +190,20 @@ impl SurfaceMesh {
         if indices.is_empty() {
             return Err(GeometryError::NoTriangles);
         }
-        if let Some((vertex, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
+        // Branch-free scans first (they vectorise); the offender is searched only on failure.
+        let all_finite = positions.iter().fold(true, |ok, p| {
+            ok & p.x.is_finite() & p.y.is_finite() & p.z.is_finite()
+        });
+        if !all_finite && let Some(vertex) = positions.iter().position(|p| !p.is_finite()) {
             return Err(GeometryError::NonFinitePosition {
                 vertex,
-                position: p.to_array(),
+                position: positions[vertex].to_array(),
             });
         }
-        if let Some(at) = indices.iter().position(|&i| i as usize >= positions.len()) {
+        let largest = indices.iter().copied().fold(0, u32::max);
+        if largest as usize >= positions.len()
+            && let Some(at) = indices.iter().position(|&i| i as usize >= positions.len())
+        {
             return Err(GeometryError::IndexOutOfRange {
                 triangle: at / 3,
                 index: indices[at],
@@ -146,10 +211,19 @@ impl SurfaceMesh {
             });
         }
 
-        let (min, max) = positions.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), p| (lo.min(p.as_dvec3()), hi.max(p.as_dvec3())),
-        );
+        // Minimum and maximum are exact, so the split into chunks does not matter.
+        let (min, max) = positions
+            .par_chunks(VERTEX_CHUNK)
+            .map(|chunk| {
+                chunk.iter().fold(
+                    (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                    |(lo, hi), p| (lo.min(p.as_dvec3()), hi.max(p.as_dvec3())),
+                )
+            })
+            .reduce(
+                || (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                |a, b| (a.0.min(b.0), a.1.max(b.1)),
+            );
         let center = (min + max) * 0.5;
         let diagonal = (max - min).length();
         let scale = if diagonal > 0.0 && diagonal.is_finite() {
@@ -157,13 +231,9 @@ impl SurfaceMesh {
         } else {
             1.0
         };
-        let normalized: Vec<DVec3> = positions
-            .iter()
-            .map(|p| (p.as_dvec3() - center) / scale)
-            .collect();
 
         let (surface_positions, original_to_surface) =
-            weld_positions(&normalized, weld.relative_tolerance);
+            weld_positions(positions, center, scale, weld.relative_tolerance);
         let faces = non_degenerate_faces(&surface_positions, &original_to_surface, indices);
         if faces.is_empty() {
             return Err(GeometryError::AllTrianglesDegenerate {
@@ -189,24 +259,26 @@ impl SurfaceMesh {
         input_triangles: usize,
     ) -> Self {
         let n = positions.len();
-        let (vertex_face_offsets, vertex_faces, vertex_corners) = vertex_face_csr(n, &faces);
-        let (neighbor_offsets, neighbors, boundary) =
-            neighbor_csr(n, &faces, &vertex_face_offsets, &vertex_faces);
-        Self {
+        let faces = grouped_by_chunk(faces, n);
+        let (chunk_face_offsets, spanning_offsets, spanning_faces) = chunk_faces(n, &faces);
+        let mut mesh = Self {
             positions,
             faces,
             original_to_surface,
             center,
             scale,
             input_triangles,
-            vertex_face_offsets,
-            vertex_faces,
-            vertex_corners,
-            neighbor_offsets,
-            neighbors,
-            boundary,
+            chunk_face_offsets,
+            spanning_offsets,
+            spanning_faces,
+            neighbor_offsets: Vec::new(),
+            neighbors: Vec::new(),
+            boundary: Vec::new(),
+            incidence: OnceLock::new(),
             metric: OnceLock::new(),
-        }
+        };
+        mesh.build_rings();
+        mesh
     }
 
     /// A copy without the cached normals and areas, so that timing a method includes them.
@@ -219,9 +291,9 @@ impl SurfaceMesh {
 
     /// Normals and point areas, computed once.
     ///
-    /// Face-major within vertex chunks ([`faces_touching`](Self::faces_touching)): each
-    /// face's cross product, edge lengths and corner areas are computed once per chunk
-    /// instead of once per corner.
+    /// Face-major within vertex chunks ([`chunk_faces`](Self::chunk_faces)): each face's
+    /// cross product, edge lengths and corner areas are computed once per chunk instead of
+    /// once per corner.
     pub(crate) fn metric(&self) -> &Metric {
         self.metric.get_or_init(|| {
             let n = self.vertex_count();
@@ -229,20 +301,19 @@ impl SurfaceMesh {
                 normals: vec![Vec3::ZERO; n],
                 point_areas: vec![0.0; n],
             };
-            let chunk_len = vertex_chunk_len(n);
             metric
                 .normals
-                .par_chunks_mut(chunk_len)
-                .zip(metric.point_areas.par_chunks_mut(chunk_len))
+                .par_chunks_mut(VERTEX_CHUNK)
+                .zip(metric.point_areas.par_chunks_mut(VERTEX_CHUNK))
                 .enumerate()
                 .for_each(|(chunk, (normals, areas))| {
-                    let start = chunk * chunk_len;
+                    let start = chunk * VERTEX_CHUNK;
                     let owned = start as u32..(start + normals.len()) as u32;
                     // Written before the adds read them, so that fresh pages are not first
                     // mapped to the shared zero page and then copied on write.
                     normals.fill(Vec3::ZERO);
                     areas.fill(0.0);
-                    for face in self.faces_touching(owned.clone()) {
+                    for face in self.chunk_faces(chunk) {
                         // (Indexing, not `array::map`, which is not always inlined.)
                         let p = [
                             self.positions[face[0] as usize],
@@ -278,21 +349,22 @@ impl SurfaceMesh {
         })
     }
 
-    /// Every face with a corner in the vertex range `owned`, each once: visited from its
-    /// lowest corner in the range, in vertex order. Per-vertex sums over faces are then
-    /// accumulated face-major within a chunk of vertices, so each face's work is done once
-    /// per chunk it touches rather than once per corner, and chunks own disjoint outputs.
-    pub(crate) fn faces_touching(
-        &self,
-        owned: std::ops::Range<u32>,
-    ) -> impl Iterator<Item = &[u32; 3]> + '_ {
-        owned.clone().flat_map(move |v| {
-            let owned = owned.clone();
-            self.vertex_faces(v as usize)
+    /// Every face with a corner in vertex chunk `chunk` (vertices `chunk × VERTEX_CHUNK`
+    /// onwards), each once: first those whose lowest corner is in the chunk (a contiguous
+    /// run of `faces`), then those that reach in from an earlier chunk. Per-vertex sums over
+    /// faces are accumulated face-major within a chunk, so each face's work is done once per
+    /// chunk it touches rather than once per corner, chunks own disjoint outputs, and each
+    /// vertex's terms come in an order that depends on the mesh alone.
+    pub(crate) fn chunk_faces(&self, chunk: usize) -> impl Iterator<Item = &[u32; 3]> + '_ {
+        let own =
+            self.chunk_face_offsets[chunk] as usize..self.chunk_face_offsets[chunk + 1] as usize;
+        let spanning =
+            self.spanning_offsets[chunk] as usize..self.spanning_offsets[chunk + 1] as usize;
+        self.faces[own].iter().chain(
+            self.spanning_faces[spanning]
                 .iter()
-                .map(|&f| &self.faces[f as usize])
-                .filter(move |face| !face.iter().any(|&x| x < v && owned.contains(&x)))
-        })
+                .map(|&f| &self.faces[f as usize]),
+        )
     }
 
     /// Number of vertices in the input.
@@ -320,7 +392,8 @@ impl SurfaceMesh {
         &self.original_to_surface
     }
 
-    /// Kept triangles, as surface-vertex indices.
+    /// Kept triangles, as surface-vertex indices (grouped by the 32,768-vertex chunk of their
+    /// lowest corner, in input order within a chunk).
     pub fn faces(&self) -> &[[u32; 3]] {
         &self.faces
     }
@@ -357,33 +430,51 @@ impl SurfaceMesh {
         &self.boundary
     }
 
-    /// Distinct edge-neighbours of surface vertex `v` (its 1-ring).
+    /// Distinct edge-neighbours of surface vertex `v` (its 1-ring), in increasing order.
     pub fn neighbors(&self, v: usize) -> &[u32] {
         &self.neighbors[self.neighbor_offsets[v] as usize..self.neighbor_offsets[v + 1] as usize]
     }
 
-    /// Triangles incident to surface vertex `v`.
+    /// Triangles incident to surface vertex `v`, in increasing order. The first call builds
+    /// the incidence of every vertex.
     pub fn vertex_faces(&self, v: usize) -> &[u32] {
-        &self.vertex_faces
-            [self.vertex_face_offsets[v] as usize..self.vertex_face_offsets[v + 1] as usize]
+        self.incidence().of(v)
+    }
+
+    pub(crate) fn incidence(&self) -> &Incidence {
+        self.incidence
+            .get_or_init(|| Incidence::new(self.vertex_count(), &self.faces))
     }
 
     /// Maps per-surface-vertex values to every original vertex (length: original vertex count).
-    pub fn scatter<T: Copy>(&self, per_surface_vertex: &[T]) -> Vec<T> {
-        self.original_to_surface
-            .iter()
-            .map(|&s| per_surface_vertex[s as usize])
-            .collect()
+    pub fn scatter<T: Copy + Send + Sync>(&self, per_surface_vertex: &[T]) -> Vec<T> {
+        let map = &self.original_to_surface;
+        if map.len() >= PARALLEL_MIN {
+            map.par_iter()
+                .map(|&s| per_surface_vertex[s as usize])
+                .collect()
+        } else {
+            map.iter()
+                .map(|&s| per_surface_vertex[s as usize])
+                .collect()
+        }
     }
 
     /// Faces incident to surface vertex `v`, each with the corner (0, 1, 2) that `v` is.
     #[inline]
     pub(crate) fn vertex_face_corners(&self, v: usize) -> impl Iterator<Item = (usize, usize)> {
-        let span = self.vertex_face_offsets[v] as usize..self.vertex_face_offsets[v + 1] as usize;
-        self.vertex_faces[span.clone()]
-            .iter()
-            .zip(&self.vertex_corners[span])
-            .map(|(&f, &c)| (f as usize, c as usize))
+        let v32 = v as u32;
+        self.vertex_faces(v).iter().map(move |&f| {
+            let face = &self.faces[f as usize];
+            let corner = if face[0] == v32 {
+                0
+            } else if face[1] == v32 {
+                1
+            } else {
+                2
+            };
+            (f as usize, corner)
+        })
     }
 
     /// Where the 1-ring of `v` lies in the flat neighbour array, for per-edge data stored
@@ -391,17 +482,6 @@ impl SurfaceMesh {
     #[inline]
     pub(crate) fn neighbor_span(&self, v: usize) -> std::ops::Range<usize> {
         self.neighbor_offsets[v] as usize..self.neighbor_offsets[v + 1] as usize
-    }
-}
-
-/// Vertex chunk length for face-major accumulation ([`SurfaceMesh::faces_touching`]): a
-/// few chunks per thread for balance, none so small that the faces two chunks share (and
-/// both process) add up, and one chunk on one thread, where no face is done twice whatever
-/// the vertex order.
-pub(crate) fn vertex_chunk_len(vertex_count: usize) -> usize {
-    match rayon::current_num_threads() {
-        1 => vertex_count.max(1),
-        threads => vertex_count.div_ceil(4 * threads).max(4 * PARALLEL_MIN),
     }
 }
 
@@ -414,169 +494,386 @@ pub(crate) fn par_map<T: Send, F: Fn(usize) -> T + Sync + Send>(n: usize, f: F) 
     }
 }
 
-/// Merges coincident positions. Each position is snapped to a grid of cell size
+/// Bits per axis of the coarse grid along whose Morton curve surface vertices are numbered:
+/// 1024 cells along each side of the bounding box, about one vertex per cell at 2M vertices.
+const ORDER_BITS: u32 = 10;
+
+/// Meshes with fewer vertices than this keep their input order (each cluster at its first
+/// vertex): their data fits in cache whatever the order, and small hand-made meshes keep the
+/// numbering their authors expect.
+const REORDER_MIN: usize = VERTEX_CHUNK;
+
+/// `x` rounded to the nearest integer (halves away from zero), without the libm call that
+/// `f64::round` is on a baseline x86-64 build; saturates beyond the `i64` range.
+#[inline]
+fn round_to_i64(x: f64) -> i64 {
+    let t = x as i64;
+    let rest = x - t as f64;
+    t + i64::from(rest >= 0.5) - i64::from(rest <= -0.5)
+}
+
+/// Spreads the low 21 bits of `x` to every third bit.
+#[inline]
+fn spread_bits(x: u64) -> u64 {
+    let mut x = x & 0x1f_ffff;
+    x = (x | x << 32) & 0x001f_0000_0000_ffff;
+    x = (x | x << 16) & 0x001f_0000_ff00_00ff;
+    x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+    x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+    x = (x | x << 2) & 0x1249_2492_4924_9249;
+    x
+}
+
+/// The Morton (Z-order) code of a cell.
+#[inline]
+fn morton(cell: [u64; 3]) -> u64 {
+    spread_bits(cell[0]) | spread_bits(cell[1]) << 1 | spread_bits(cell[2]) << 2
+}
+
+/// Stable least-significant-digit radix sort of `data` by its bits `32..32 + key_bits` (the
+/// low 32 bits are a payload that keeps its order among equal keys), 10 bits a pass; digits
+/// every element shares are skipped. Linear in the length; histograms count in parallel.
+fn radix_sort_high(mut data: Vec<u64>, key_bits: u32) -> Vec<u64> {
+    const BITS: u32 = 10;
+    const BUCKETS: usize = 1 << BITS;
+    if data.len() < PARALLEL_MIN {
+        data.sort_by_key(|e| e >> 32);
+        return data;
+    }
+    let mut scratch = vec![0u64; data.len()];
+    let mut shift = 32;
+    while shift < 32 + key_bits {
+        let pass_shift = shift;
+        let digit = move |e: u64| ((e >> pass_shift) as usize) & (BUCKETS - 1);
+        shift += BITS;
+        let histogram = data
+            .par_chunks(VERTEX_CHUNK)
+            .map(|chunk| {
+                let mut h = vec![0u32; BUCKETS];
+                for &e in chunk {
+                    h[digit(e)] += 1;
+                }
+                h
+            })
+            .reduce(
+                || vec![0u32; BUCKETS],
+                |mut a, b| {
+                    for (x, y) in a.iter_mut().zip(&b) {
+                        *x += y;
+                    }
+                    a
+                },
+            );
+        if histogram.iter().any(|&c| c as usize == data.len()) {
+            continue;
+        }
+        let mut next = vec![0u32; BUCKETS];
+        let mut running = 0;
+        for (slot, &count) in next.iter_mut().zip(&histogram) {
+            *slot = running;
+            running += count;
+        }
+        for &e in &data {
+            let slot = &mut next[digit(e)];
+            scratch[*slot as usize] = e;
+            *slot += 1;
+        }
+        std::mem::swap(&mut data, &mut scratch);
+    }
+    data
+}
+
+/// Merges coincident positions and numbers the surface vertices in a spatial order.
+///
+/// Each normalised position `(p - center) / scale` is snapped to a grid of cell size
 /// `tolerance` (normalised units) and positions in the same cell merge; with a zero
-/// tolerance only bit-identical positions merge. Snapping costs one sort instead of a
-/// neighbourhood search; its caveat is that two points closer than `tolerance` but on either
-/// side of a cell boundary stay apart (harmless: real seams and soups repeat positions
-/// exactly or to within float noise, far below a cell).
+/// tolerance only bit-identical positions merge. Each weld cell lies in one cell of a coarse
+/// grid ([`ORDER_BITS`]); a radix sort on the coarse cells' Morton codes (linear time) brings
+/// every weld cell's positions together and orders the surface vertices along a
+/// space-filling curve, so that an estimator's neighbours lie close in memory whatever the
+/// input order. Snapping's caveat: two points closer than `tolerance` but on either side of
+/// a cell boundary stay apart (harmless: real seams and soups repeat positions exactly or to
+/// within float noise, far below a cell).
 ///
 /// Returns the surface positions and each input vertex's surface vertex. The first vertex of
 /// a cluster (in input order) represents it, so the result depends only on the positions.
-fn weld_positions(positions: &[DVec3], tolerance: f64) -> (Vec<DVec3>, Vec<u32>) {
-    let key = |p: &DVec3| -> [i64; 3] {
+fn weld_positions(
+    input: &[Vec3],
+    center: DVec3,
+    scale: f64,
+    tolerance: f64,
+) -> (Vec<DVec3>, Vec<u32>) {
+    let n = input.len();
+    let inverse_scale = 1.0 / scale;
+    let normalized = |i: usize| (input[i].as_dvec3() - center) * inverse_scale;
+    let inverse_tolerance = 1.0 / tolerance;
+    // The weld cell along one axis: grid coordinates, or the bits for a zero tolerance.
+    let fine = |x: f64| -> i64 {
         if tolerance > 0.0 {
-            let q = (*p / tolerance).round();
-            [q.x as i64, q.y as i64, q.z as i64]
-        } else {
+            round_to_i64(x * inverse_tolerance)
+        } else if x == 0.0 {
             // +0.0 and -0.0 are the same position.
-            let bits = |x: f64| if x == 0.0 { 0 } else { x.to_bits() as i64 };
-            [bits(p.x), bits(p.y), bits(p.z)]
+            0
+        } else {
+            x.to_bits() as i64
         }
     };
-    let mut order: Vec<([i64; 3], u32)> = if positions.len() >= PARALLEL_MIN {
-        positions
-            .par_iter()
-            .enumerate()
-            .map(|(i, p)| (key(p), i as u32))
-            .collect()
-    } else {
-        positions
-            .iter()
-            .enumerate()
-            .map(|(i, p)| (key(p), i as u32))
-            .collect()
+    let fine_key = |p: DVec3| [fine(p.x), fine(p.y), fine(p.z)];
+    // The coarse cell, computed from the weld cell so that no weld cell straddles two.
+    let side = f64::from(1u32 << ORDER_BITS);
+    let coarse = |k: i64, x: f64| -> u64 {
+        let at = if tolerance > 0.0 {
+            k as f64 * tolerance
+        } else {
+            x
+        };
+        ((at + 0.5) * side).clamp(0.0, side - 1.0) as u64
     };
-    if order.len() >= PARALLEL_MIN {
-        order.par_sort_unstable();
-    } else {
-        order.sort_unstable();
-    }
-    // Representative (smallest index) of each vertex's cell.
-    let mut representative = vec![0u32; positions.len()];
+    let keys = par_map(n, |i| {
+        let p = normalized(i);
+        let k = fine_key(p);
+        let cell = [coarse(k[0], p.x), coarse(k[1], p.y), coarse(k[2], p.z)];
+        morton(cell) << 32 | i as u64
+    });
+    // Stable, so each coarse cell's vertices stay in input order.
+    let sorted = radix_sort_high(keys, 3 * ORDER_BITS);
+
+    // Clusters in coarse-cell order, within a cell by weld cell; each cluster's first vertex
+    // (its lowest input index) represents it.
+    let mut map = vec![0u32; n];
+    let mut representatives: Vec<u32> = Vec::with_capacity(n);
+    let mut group: Vec<([i64; 3], u32)> = Vec::new();
     let mut start = 0;
-    while start < order.len() {
+    while start < n {
+        let cell = sorted[start] >> 32;
         let mut end = start + 1;
-        while end < order.len() && order[end].0 == order[start].0 {
+        while end < n && sorted[end] >> 32 == cell {
             end += 1;
         }
-        let rep = order[start].1;
-        for &(_, i) in &order[start..end] {
-            representative[i as usize] = rep;
+        if end - start == 1 {
+            let i = sorted[start] as u32;
+            map[i as usize] = representatives.len() as u32;
+            representatives.push(i);
+        } else {
+            group.clear();
+            group.extend(sorted[start..end].iter().map(|&e| {
+                let i = e as u32;
+                (fine_key(normalized(i as usize)), i)
+            }));
+            group.sort_unstable();
+            for (k, &(key, i)) in group.iter().enumerate() {
+                if k == 0 || group[k - 1].0 != key {
+                    representatives.push(i);
+                }
+                map[i as usize] = (representatives.len() - 1) as u32;
+            }
         }
         start = end;
     }
-    let mut surface = Vec::new();
-    let mut map = vec![0u32; positions.len()];
-    for i in 0..positions.len() {
-        let rep = representative[i] as usize;
-        map[i] = if rep == i {
-            surface.push(positions[i]);
-            (surface.len() - 1) as u32
-        } else {
-            map[rep]
-        };
+    drop(sorted);
+    if n < REORDER_MIN {
+        // Renumber the clusters in the input order of their representatives.
+        let mut order = representatives.clone();
+        order.sort_unstable();
+        let mut renumber = vec![0u32; n];
+        for (new, &r) in order.iter().enumerate() {
+            renumber[r as usize] = new as u32;
+        }
+        for m in map.iter_mut() {
+            *m = renumber[representatives[*m as usize] as usize];
+        }
+        representatives = order;
     }
-    (surface, map)
+    let positions = par_map(representatives.len(), |c| {
+        normalized(representatives[c] as usize)
+    });
+    (positions, map)
 }
 
 /// Remaps triangles to surface vertices and drops those with a repeated vertex or a
 /// vanishing area relative to their longest edge (so slivers stay, true needles go).
 fn non_degenerate_faces(positions: &[DVec3], map: &[u32], indices: &[u32]) -> Vec<[u32; 3]> {
-    indices
-        .chunks_exact(3)
-        .filter_map(|t| {
-            let f = [map[t[0] as usize], map[t[1] as usize], map[t[2] as usize]];
-            if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
-                return None;
+    let keep = |t: &[u32]| {
+        let f = [map[t[0] as usize], map[t[1] as usize], map[t[2] as usize]];
+        if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
+            return None;
+        }
+        let (a, b, c) = (
+            positions[f[0] as usize],
+            positions[f[1] as usize],
+            positions[f[2] as usize],
+        );
+        let longest = (b - a)
+            .length_squared()
+            .max((c - b).length_squared())
+            .max((a - c).length_squared());
+        // (2·area)² against (1e-12 · longest²)²: no square root.
+        let twice_area_sq = (b - a).cross(c - a).length_squared();
+        (twice_area_sq > 1e-24 * longest * longest && twice_area_sq > 0.0).then_some(f)
+    };
+    if indices.len() >= 3 * PARALLEL_MIN {
+        indices.par_chunks_exact(3).filter_map(keep).collect()
+    } else {
+        indices.chunks_exact(3).filter_map(keep).collect()
+    }
+}
+
+#[inline]
+fn lowest_corner(f: &[u32; 3]) -> u32 {
+    f[0].min(f[1]).min(f[2])
+}
+
+/// The vertex chunk ([`VERTEX_CHUNK`]) of a face: that of its lowest corner.
+#[inline]
+fn home_chunk(f: &[u32; 3]) -> usize {
+    lowest_corner(f) as usize / VERTEX_CHUNK
+}
+
+/// `faces` grouped by the chunk of their lowest corner, in input order within a chunk (a
+/// stable counting sort), so that each chunk's own faces are one run.
+fn grouped_by_chunk(faces: Vec<[u32; 3]>, n: usize) -> Vec<[u32; 3]> {
+    let chunks = n.div_ceil(VERTEX_CHUNK).max(1);
+    if chunks == 1
+        || faces
+            .windows(2)
+            .all(|w| home_chunk(&w[0]) <= home_chunk(&w[1]))
+    {
+        return faces;
+    }
+    let mut next = vec![0usize; chunks + 1];
+    for f in &faces {
+        next[home_chunk(f) + 1] += 1;
+    }
+    for c in 0..chunks {
+        next[c + 1] += next[c];
+    }
+    let mut grouped = vec![[0u32; 3]; faces.len()];
+    for f in &faces {
+        let slot = &mut next[home_chunk(f)];
+        grouped[*slot] = *f;
+        *slot += 1;
+    }
+    grouped
+}
+
+/// For faces grouped by chunk: where each vertex chunk's own faces start, and per chunk
+/// (CSR) the faces that reach into it from an earlier chunk.
+fn chunk_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
+    let chunks = n.div_ceil(VERTEX_CHUNK).max(1);
+    let offsets: Vec<u32> = (0..=chunks)
+        .map(|c| faces.partition_point(|f| home_chunk(f) < c) as u32)
+        .collect();
+    let mut spanning: Vec<Vec<u32>> = vec![Vec::new(); chunks];
+    if chunks > 1 {
+        for (fi, f) in faces.iter().enumerate() {
+            let home = home_chunk(f);
+            let mut reached = [0usize; 3];
+            for (slot, &v) in reached.iter_mut().zip(f) {
+                *slot = v as usize / VERTEX_CHUNK;
             }
-            let (a, b, c) = (
-                positions[f[0] as usize],
-                positions[f[1] as usize],
-                positions[f[2] as usize],
-            );
-            let longest = (b - a)
-                .length_squared()
-                .max((c - b).length_squared())
-                .max((a - c).length_squared());
-            let twice_area = (b - a).cross(c - a).length();
-            (twice_area > 1e-12 * longest && twice_area > 0.0).then_some(f)
-        })
-        .collect()
-}
-
-fn vertex_face_csr(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>, Vec<u8>) {
-    let mut offsets = vec![0u32; n + 1];
-    for f in faces {
-        for &v in f {
-            offsets[v as usize + 1] += 1;
-        }
-    }
-    for i in 0..n {
-        offsets[i + 1] += offsets[i];
-    }
-    let mut fill = offsets.clone();
-    let mut incident = vec![0u32; offsets[n] as usize];
-    let mut corners = vec![0u8; offsets[n] as usize];
-    for (fi, f) in faces.iter().enumerate() {
-        for (c, &v) in f.iter().enumerate() {
-            let slot = fill[v as usize] as usize;
-            incident[slot] = fi as u32;
-            corners[slot] = c as u8;
-            fill[v as usize] += 1;
-        }
-    }
-    (offsets, incident, corners)
-}
-
-/// Distinct 1-ring neighbours per vertex, and whether the vertex touches an edge that does
-/// not have exactly two faces (open boundary or non-manifold).
-fn neighbor_csr(
-    n: usize,
-    faces: &[[u32; 3]],
-    vf_offsets: &[u32],
-    vf: &[u32],
-) -> (Vec<u32>, Vec<u32>, Vec<bool>) {
-    let ring_of = |v: usize| {
-        let incident = &vf[vf_offsets[v] as usize..vf_offsets[v + 1] as usize];
-        let mut ring: Vec<u32> = Vec::with_capacity(2 * incident.len());
-        for &f in incident {
-            for &w in &faces[f as usize] {
-                if w as usize != v {
-                    ring.push(w);
+            reached.sort_unstable();
+            for (k, &c) in reached.iter().enumerate() {
+                if c != home && (k == 0 || reached[k - 1] != c) {
+                    spanning[c].push(fi as u32);
                 }
             }
         }
-        ring.sort_unstable();
-        // Each neighbour across a manifold interior edge appears exactly twice.
-        let mut boundary = false;
-        let mut distinct = 0;
-        let mut i = 0;
-        while i < ring.len() {
-            let w = ring[i];
-            let mut count = 0;
-            while i < ring.len() && ring[i] == w {
-                count += 1;
-                i += 1;
-            }
-            boundary |= count != 2;
-            ring[distinct] = w;
-            distinct += 1;
-        }
-        ring.truncate(distinct);
-        (ring, boundary)
-    };
-    let rings: Vec<(Vec<u32>, bool)> = par_map(n, ring_of);
-    let mut offsets = Vec::with_capacity(n + 1);
-    offsets.push(0u32);
-    let mut neighbors = Vec::with_capacity(rings.iter().map(|r| r.0.len()).sum());
-    let mut boundary = Vec::with_capacity(n);
-    for (ring, on_boundary) in rings {
-        neighbors.extend_from_slice(&ring);
-        offsets.push(neighbors.len() as u32);
-        boundary.push(on_boundary);
     }
-    (offsets, neighbors, boundary)
+    let mut spanning_offsets = Vec::with_capacity(chunks + 1);
+    spanning_offsets.push(0u32);
+    let mut spanning_faces = Vec::with_capacity(spanning.iter().map(Vec::len).sum());
+    for list in spanning {
+        spanning_faces.extend_from_slice(&list);
+        spanning_offsets.push(spanning_faces.len() as u32);
+    }
+    (offsets, spanning_offsets, spanning_faces)
+}
+
+impl SurfaceMesh {
+    /// Distinct 1-ring neighbours per vertex (in increasing order), and whether the vertex
+    /// touches an edge that does not have exactly two faces (open boundary or
+    /// non-manifold). In parallel over vertex chunks: each chunk buckets the other two
+    /// corners of every face it touches ([`chunk_faces`](Self::chunk_faces)) by owned
+    /// corner, sorts each bucket and counts repeats; the chunks' rings are then
+    /// concatenated.
+    fn build_rings(&mut self) {
+        let n = self.vertex_count();
+        let this = &*self;
+        let build = |chunk: usize| {
+            let start = chunk * VERTEX_CHUNK;
+            let len = VERTEX_CHUNK.min(n - start);
+            let owned = start as u32..(start + len) as u32;
+            let mut offsets = vec![0u32; len + 1];
+            for face in this.chunk_faces(chunk) {
+                for &v in face {
+                    if owned.contains(&v) {
+                        offsets[(v - owned.start) as usize + 1] += 2;
+                    }
+                }
+            }
+            for i in 0..len {
+                offsets[i + 1] += offsets[i];
+            }
+            let mut fill = offsets[..len].to_vec();
+            let mut candidates = vec![0u32; offsets[len] as usize];
+            for face in this.chunk_faces(chunk) {
+                for (c, &v) in face.iter().enumerate() {
+                    if owned.contains(&v) {
+                        let slot = &mut fill[(v - owned.start) as usize];
+                        candidates[*slot as usize] = face[(c + 1) % 3];
+                        candidates[*slot as usize + 1] = face[(c + 2) % 3];
+                        *slot += 2;
+                    }
+                }
+            }
+            let mut counts = Vec::with_capacity(len);
+            let mut boundary = Vec::with_capacity(len);
+            let mut ring_out = Vec::with_capacity(candidates.len() / 2 + len);
+            for i in 0..len {
+                let ring = &mut candidates[offsets[i] as usize..offsets[i + 1] as usize];
+                ring.sort_unstable();
+                // Each neighbour across a manifold interior edge appears exactly twice.
+                let mut on_boundary = false;
+                let before = ring_out.len();
+                let mut k = 0;
+                while k < ring.len() {
+                    let w = ring[k];
+                    let mut count = 0;
+                    while k < ring.len() && ring[k] == w {
+                        count += 1;
+                        k += 1;
+                    }
+                    on_boundary |= count != 2;
+                    ring_out.push(w);
+                }
+                counts.push((ring_out.len() - before) as u32);
+                boundary.push(on_boundary);
+            }
+            (ring_out, counts, boundary)
+        };
+        let chunks = n.div_ceil(VERTEX_CHUNK);
+        let parts: Vec<(Vec<u32>, Vec<u32>, Vec<bool>)> = if chunks > 1 {
+            (0..chunks).into_par_iter().map(build).collect()
+        } else {
+            (0..chunks).map(build).collect()
+        };
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0u32);
+        let mut neighbors = Vec::with_capacity(parts.iter().map(|p| p.0.len()).sum());
+        let mut boundary = Vec::with_capacity(n);
+        for (ring, counts, on_boundary) in parts {
+            neighbors.extend_from_slice(&ring);
+            let mut total = *offsets.last().expect("starts with 0");
+            for count in counts {
+                total += count;
+                offsets.push(total);
+            }
+            boundary.extend_from_slice(&on_boundary);
+        }
+        self.neighbor_offsets = offsets;
+        self.neighbors = neighbors;
+        self.boundary = boundary;
+    }
 }
 
 /// Mixed Voronoi areas of a triangle's three corners (Meyer et al. 2003, section 3.3), from

@@ -246,8 +246,8 @@ pub fn analyze_geometry_cancellable(
     };
     let surface = SurfaceMesh::new(positions, indices)?;
     check()?;
-    // Every quantity so far reads the mean curvature.
-    let curvature = surface.curvature(options.curvature_method);
+    // Every quantity so far reads the mean curvature (and none the principal directions).
+    let curvature = surface.curvature_values(options.curvature_method);
     check()?;
     for quantity in Quantity::ALL {
         let values = match quantity {
