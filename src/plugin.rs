@@ -105,7 +105,9 @@ impl XToonPlugin {
         self
     }
 
-    /// All saliency parameters.
+    /// All saliency parameters; [`SaliencyOptions::shading`] by default (auto mode, the
+    /// outlier-robust shading normalization). Options built from
+    /// `SaliencyOptions::default()` carry Lee et al.'s raw normalization instead.
     pub fn with_saliency(mut self, options: SaliencyOptions) -> Self {
         self.analysis.options.saliency = options;
         self

@@ -62,9 +62,12 @@ impl Default for SaliencyHighlight {
         SaliencyHighlight {
             base_color: Color::WHITE,
             tone_volume: None,
-            // Mesh saliency is skewed toward 0 (the median vertex is near 0.05); a gain of
-            // 3 lets the top quarter of salient vertices open highlights.
-            saliency_gain: 3.0,
+            // The shading normalization the plugin computes spreads saliency over [0, 1]
+            // (the median vertex near 0.15–0.2, the top 1 % at 1). The preset opens
+            // highlights from z = 0.1 to fully at 0.6, so a gain of 2 opens them from
+            // saliency 0.05 to fully at 0.3: on the car, highlight pixels then lie on 5×
+            // more salient surface than xtoon-highlight's (tests/saliency_highlight_car.rs).
+            saliency_gain: 2.0,
             ambient: 0.0,
         }
     }

@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! xtoon analyze <MESH> --out <CSV> [--attributes curvature|curvature,saliency]
-//!               [--method <name>] [--saliency-mode exact|fast|auto] [--timings]
+//!               [--method <name>] [--saliency-mode exact|fast|auto]
+//!               [--saliency-normalization raw|shading] [--timings]
 //! xtoon help
 //! ```
 //!
@@ -17,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use bevy::math::UVec2;
+use bevy::math::{UVec2, Vec3};
 use bevy_xtoon::style::StyleRegistry;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::error::{ContextKind, ContextValue, ErrorKind};
@@ -26,7 +27,7 @@ use xtoon_dev::showcase::parse_size;
 use xtoon_geometry::io::{MeshLoadError, load_mesh};
 use xtoon_geometry::{
     CurvatureMethod, GeometryError, GeometryNeeds, Quantity, SaliencyError, SaliencyMode,
-    SaliencyOptions, SurfaceMesh, mesh_saliency,
+    SaliencyNormalization, SaliencyOptions, SurfaceMesh, mesh_saliency,
 };
 
 // Usage lines are written out rather than generated: the mandatory arguments are optional
@@ -127,6 +128,10 @@ struct AnalyzeArgs {
     /// How saliency is computed, from the mean curvature of --method
     #[arg(long, value_name = "MODE", value_enum, default_value_t = SaliencyModeArg::Exact)]
     saliency_mode: SaliencyModeArg,
+    /// How the saliency column is scaled to [0, 1]: raw (Lee et al. 2005, min-max) or
+    /// shading (outlier-robust, what the styles and `xtoon bake` use)
+    #[arg(long, value_name = "NAME", value_enum, default_value_t = SaliencyNormalizationArg::Raw)]
+    saliency_normalization: SaliencyNormalizationArg,
     /// Print one JSON line of counts and timings to stdout:
     /// {"vertices":N,"faces":M,"seconds":{"load":..,"weld":..,"curvature":..[,"saliency":..]}}
     #[arg(long, verbatim_doc_comment)]
@@ -185,6 +190,23 @@ enum SaliencyModeArg {
     Fast,
     /// Whichever of exact and fast is cheaper for the mesh
     Auto,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum SaliencyNormalizationArg {
+    /// Lee et al.'s definition: min-max, a few extreme vertices can set the scale
+    Raw,
+    /// Outlier curvature clamped, divided by the 99th percentile: what the styles shade with
+    Shading,
+}
+
+impl From<SaliencyNormalizationArg> for SaliencyNormalization {
+    fn from(normalization: SaliencyNormalizationArg) -> Self {
+        match normalization {
+            SaliencyNormalizationArg::Raw => SaliencyNormalization::Raw,
+            SaliencyNormalizationArg::Shading => SaliencyNormalization::Shading,
+        }
+    }
 }
 
 impl From<SaliencyModeArg> for SaliencyMode {
@@ -259,6 +281,27 @@ struct RenderArgs {
     /// Replaces the style's preset tone volume (.tone or PNG)
     #[arg(long, value_name = "FILE")]
     volume: Option<PathBuf>,
+    /// Camera position, looking at the mesh's centre; the mesh is centred and scaled to a
+    /// bounding-box diagonal of 2, y up
+    #[arg(long, value_name = "X,Y,Z", default_value = "0,0.35,3.1", value_parser = parse_eye)]
+    eye: Vec3,
+}
+
+/// `X,Y,Z`: three finite numbers, not all zero (the camera must not sit at the centre).
+fn parse_eye(text: &str) -> Result<Vec3, String> {
+    let numbers: Vec<f32> = text
+        .split(',')
+        .map(|n| n.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("--eye expects X,Y,Z (three numbers), got {text:?}"))?;
+    match numbers[..] {
+        [x, y, z] if [x, y, z].iter().all(|v| v.is_finite()) && (x, y, z) != (0.0, 0.0, 0.0) => {
+            Ok(Vec3::new(x, y, z))
+        }
+        _ => Err(format!(
+            "--eye expects X,Y,Z (three finite numbers, not all zero), got {text:?}"
+        )),
+    }
 }
 
 #[derive(Debug, Args)]
@@ -468,8 +511,15 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let out = args.out.ok_or_else(|| usage("render needs --out <PNG>"))?;
     // Cannot fail for a name clap accepted (both come from the same registry).
     let style = style_preset(&style).map_err(usage)?;
-    render_mesh_file(&mesh, &style, &out, args.size, args.volume.as_deref())
-        .map_err(CliError::Other)?;
+    render_mesh_file(
+        &mesh,
+        &style,
+        &out,
+        args.size,
+        args.volume.as_deref(),
+        args.eye,
+    )
+    .map_err(CliError::Other)?;
     eprintln!("xtoon: wrote {}", out.display());
     Ok(())
 }
@@ -566,6 +616,7 @@ struct Analysis {
     attributes: GeometryNeeds,
     method: CurvatureMethod,
     saliency_mode: SaliencyMode,
+    saliency_normalization: SaliencyNormalization,
     timings: bool,
 }
 
@@ -581,6 +632,7 @@ impl Analysis {
             attributes: args.attributes.into_iter().collect(),
             method: args.method,
             saliency_mode: args.saliency_mode.into(),
+            saliency_normalization: args.saliency_normalization.into(),
             timings: args.timings,
         })
     }
@@ -641,6 +693,7 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
             Quantity::Saliency => {
                 let options = SaliencyOptions {
                     mode: args.saliency_mode,
+                    normalization: args.saliency_normalization,
                     ..SaliencyOptions::default()
                 };
                 let start = Instant::now();

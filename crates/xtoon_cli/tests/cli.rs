@@ -428,6 +428,61 @@ fn saliency_column_and_timing() {
 }
 
 #[test]
+fn saliency_normalization_selects_the_definition_or_the_shading_scale() {
+    use bevy_xtoon::geometry::{SaliencyNormalization, SaliencyOptions, SurfaceMesh};
+    let dir = TempDir::new("saliency-normalization");
+    let head = shapes::sculpted_head(24);
+    let mesh = dir.write(
+        "head.obj",
+        obj_text(&head.positions, &head.indices).as_bytes(),
+    );
+    let column = |extra: &[&str]| {
+        let csv = dir.path("out.csv");
+        let mut args = vec![
+            "--attributes",
+            "curvature,saliency",
+            "--saliency-mode",
+            "exact",
+        ];
+        args.extend_from_slice(extra);
+        let output = xtoon(&analyze_args(&mesh, &csv, &args));
+        assert!(output.status.success(), "{extra:?}: {}", stderr(&output));
+        let (header, rows) = read_csv(&csv);
+        assert_eq!(header, "k1,k2,mean,gauss,saliency");
+        rows.iter().map(|r| r[4] as f32).collect::<Vec<f32>>()
+    };
+    // The library on the same mesh, per file vertex.
+    let surface = SurfaceMesh::new(&head.positions, &head.indices).expect("valid head");
+    let expected = |normalization| {
+        let options = SaliencyOptions {
+            normalization,
+            ..SaliencyOptions::default()
+        };
+        surface.scatter(&surface.saliency(&options).expect("valid options"))
+    };
+    let (raw, shading) = (
+        expected(SaliencyNormalization::Raw),
+        expected(SaliencyNormalization::Shading),
+    );
+    assert_ne!(
+        raw, shading,
+        "the two normalizations must differ on the head"
+    );
+    assert_eq!(column(&[]), raw, "the default column is the raw definition");
+    assert_eq!(column(&["--saliency-normalization", "raw"]), raw);
+    assert_eq!(column(&["--saliency-normalization", "shading"]), shading);
+    check_failure(
+        &xtoon(&analyze_args(
+            &mesh,
+            &dir.path("x.csv"),
+            &["--saliency-normalization", "lee"],
+        )),
+        2,
+        "--saliency-normalization",
+    );
+}
+
+#[test]
 fn bad_files_fail_with_one_line_naming_the_file() {
     let dir = TempDir::new("bad-files");
     let cases = [
@@ -639,6 +694,26 @@ fn render_writes_a_picture_or_skips_without_a_gpu() {
     assert!(run.status.success(), "{message}");
     let picture = image::open(&out).expect("a PNG").to_rgba8();
     assert_eq!(picture.dimensions(), (64, 48));
+    // A camera of one's own; a camera at the centre, or not three numbers, is a usage error.
+    let with_eye = |eye: &str| {
+        xtoon(&[
+            OsStr::new("render"),
+            mesh.as_os_str(),
+            OsStr::new("--style"),
+            OsStr::new("toon"),
+            OsStr::new("--out"),
+            out.as_os_str(),
+            OsStr::new("--size"),
+            OsStr::new("64x48"),
+            OsStr::new("--eye"),
+            OsStr::new(eye),
+        ])
+    };
+    let run = with_eye("2.5,1,-1");
+    assert!(run.status.success(), "{}", stderr(&run));
+    for bad in ["0,0,0", "1,2", "1,x,3", "nan,1,1"] {
+        check_failure(&with_eye(bad), 2, "--eye");
+    }
     // An unknown style is a usage error naming the valid ones.
     let run = xtoon(&[
         OsStr::new("render"),

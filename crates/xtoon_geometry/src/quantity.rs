@@ -134,14 +134,15 @@ pub struct AnalysisOptions {
 }
 
 impl Default for AnalysisOptions {
-    /// The default curvature estimator and normalization, and automatic saliency: exact
-    /// where it is cheaper (small meshes), fast (bounded cost per vertex) where exact would
-    /// grow quadratically under refinement; see [`crate::SaliencyMode`].
+    /// The default curvature estimator and normalization, and automatic saliency with the
+    /// shading normalization ([`SaliencyOptions::shading`]): exact where it is cheaper
+    /// (small meshes), fast (bounded cost per vertex) where exact would grow quadratically
+    /// under refinement; see [`crate::SaliencyMode`] and [`crate::SaliencyNormalization`].
     fn default() -> Self {
         AnalysisOptions {
             curvature_method: CurvatureMethod::default(),
             curvature_normalization: CurvatureNormalization::default(),
-            saliency: SaliencyOptions::auto(),
+            saliency: SaliencyOptions::shading(),
         }
     }
 }

@@ -13,7 +13,7 @@ use xtoon_geometry::compare::{spearman, top_fraction_iou};
 use xtoon_geometry::shapes::{Surface, Tessellation, TestSurface, tessellate};
 use xtoon_geometry::{
     CurvatureMethod, SaliencyBoundingBox, SaliencyCurvature, SaliencyError, SaliencyMode,
-    SaliencyOptions, SurfaceMesh, mesh_saliency, saliency_epsilon,
+    SaliencyNormalization, SaliencyOptions, SurfaceMesh, mesh_saliency, saliency_epsilon,
 };
 
 // ---------------------------------------------------------------------------------------
@@ -173,6 +173,20 @@ fn exact() -> SaliencyOptions {
     SaliencyOptions::default()
 }
 
+/// Exact and fast, each under both normalizations.
+fn every_mode() -> [SaliencyOptions; 4] {
+    let shading = |o: SaliencyOptions| SaliencyOptions {
+        normalization: SaliencyNormalization::Shading,
+        ..o
+    };
+    [
+        exact(),
+        SaliencyOptions::fast(),
+        shading(exact()),
+        shading(SaliencyOptions::fast()),
+    ]
+}
+
 fn shared_meshes() -> Option<PathBuf> {
     shared_meshes_dir("the shared-mesh checks")
 }
@@ -330,18 +344,29 @@ fn exact_equals_brute_force_with_a_single_local_maximum() {
 
 fn assert_fast_agrees(mesh: &SurfaceMesh, what: &str) {
     let c = default_curvature(mesh);
-    let exact = mesh_saliency(mesh, &c, &exact()).expect("valid input");
-    let fast = mesh_saliency(mesh, &c, &SaliencyOptions::fast()).expect("valid input");
-    let (rho, iou) = (
-        spearman(&exact, &fast),
-        top_fraction_iou(&exact, &fast, 0.1),
-    );
-    println!(
-        "{what} ({} vertices): Spearman {rho:.4}, top-10% IoU {iou:.4}",
-        mesh.vertex_count()
-    );
-    assert!(rho >= 0.97, "{what}: Spearman {rho}");
-    assert!(iou >= 0.85, "{what}: top-10% IoU {iou}");
+    for normalization in SaliencyNormalization::ALL {
+        let exact = SaliencyOptions {
+            normalization,
+            ..exact()
+        };
+        let fast = SaliencyOptions {
+            normalization,
+            ..SaliencyOptions::fast()
+        };
+        let exact = mesh_saliency(mesh, &c, &exact).expect("valid input");
+        let fast = mesh_saliency(mesh, &c, &fast).expect("valid input");
+        let (rho, iou) = (
+            spearman(&exact, &fast),
+            top_fraction_iou(&exact, &fast, 0.1),
+        );
+        let name = normalization.name();
+        println!(
+            "{what} ({} vertices, {name}): Spearman {rho:.4}, top-10% IoU {iou:.4}",
+            mesh.vertex_count()
+        );
+        assert!(rho >= 0.97, "{what} ({name}): Spearman {rho}");
+        assert!(iou >= 0.85, "{what} ({name}): top-10% IoU {iou}");
+    }
 }
 
 #[test]
@@ -552,7 +577,7 @@ fn every_shared_mesh_gives_finite_saliency_in_unit_range() {
     for path in files {
         let (positions, indices) = load(&path);
         let mesh = SurfaceMesh::new(&positions, &indices).expect("usable mesh");
-        for options in [exact(), SaliencyOptions::fast()] {
+        for options in every_mode() {
             let s = mesh.saliency(&options).expect("valid options");
             assert_unit_range(&s, &path.display().to_string());
             // Real shapes have structure: the result is not flat.
@@ -572,7 +597,7 @@ fn hostile_meshes_give_finite_saliency_in_unit_range() {
     for scale in [1.0f32, 1e-12, 1e20] {
         let scaled: Vec<Vec3> = positions.iter().map(|p| *p * scale).collect();
         let mesh = SurfaceMesh::new(&scaled, &indices).expect("damaged but usable");
-        for options in [exact(), SaliencyOptions::fast()] {
+        for options in every_mode() {
             let s = mesh.saliency(&options).expect("valid options");
             assert_unit_range(&s, &format!("hostile sphere ×{scale}"));
             // Isolated vertices take no part.
@@ -599,7 +624,7 @@ fn hostile_meshes_give_finite_saliency_in_unit_range() {
         0,
     );
     let flat = mesh_of(&flat);
-    for options in [exact(), SaliencyOptions::fast()] {
+    for options in every_mode() {
         assert_eq!(triangle.saliency(&options).expect("valid"), vec![0.0; 3]);
         let zeros = vec![0.0f32; flat.vertex_count()];
         assert_eq!(
@@ -621,7 +646,7 @@ fn hostile_meshes_give_finite_saliency_in_unit_range() {
     c[9] = f32::NEG_INFINITY;
     c[11] = f32::MAX;
     c[12] = -f32::MAX;
-    for options in [exact(), SaliencyOptions::fast()] {
+    for options in every_mode() {
         let s = mesh_saliency(&mesh, &c, &options).expect("valid input");
         assert_unit_range(&s, "extreme curvature");
     }
@@ -748,4 +773,218 @@ fn options_select_what_they_say() {
     );
     // Repeated runs (parallel) give identical results.
     assert_eq!(signed, mesh_saliency(&mesh, &c, &exact()).expect("valid"));
+}
+
+// ---------------------------------------------------------------------------------------
+// Shading normalization
+
+/// Connected components of the surface (by shared vertices): one label per surface vertex.
+fn components(mesh: &SurfaceMesh) -> Vec<u32> {
+    fn root(parent: &mut [u32], mut v: u32) -> u32 {
+        while parent[v as usize] != v {
+            parent[v as usize] = parent[parent[v as usize] as usize];
+            v = parent[v as usize];
+        }
+        v
+    }
+    let mut parent: Vec<u32> = (0..mesh.vertex_count() as u32).collect();
+    for face in mesh.faces() {
+        for &other in &face[1..] {
+            let (a, b) = (root(&mut parent, face[0]), root(&mut parent, other));
+            parent[a as usize] = b;
+        }
+    }
+    (0..mesh.vertex_count() as u32)
+        .map(|v| root(&mut parent, v))
+        .collect()
+}
+
+fn fraction_above(values: &[f32], threshold: f32) -> f64 {
+    values.iter().filter(|&&v| v > threshold).count() as f64 / values.len() as f64
+}
+
+/// The vertices at or above the 90th percentile.
+fn top_decile(values: &[f32]) -> Vec<usize> {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f32::total_cmp);
+    let threshold = sorted[(sorted.len() - 1) * 9 / 10];
+    (0..values.len())
+        .filter(|&v| values[v] >= threshold)
+        .collect()
+}
+
+fn shading() -> SaliencyOptions {
+    SaliencyOptions::shading()
+}
+
+#[test]
+fn shading_normalization_survives_one_outlier_vertex() {
+    // One vertex with a curvature 10⁶ times the rest, as a near-degenerate part of a game
+    // asset produces: raw saliency collapses around it, shading keeps what was salient.
+    let mesh = mesh_of(&bumpy_sphere(
+        96,
+        Tessellation::Jittered { amount: 0.3 },
+        11,
+    ));
+    let clean = default_curvature(&mesh);
+    let mut spiked = clean.clone();
+    let peak = clean.iter().fold(0.0f32, |m, c| m.max(c.abs()));
+    spiked[17] = 1e6 * peak;
+    for mode in [SaliencyMode::Exact, SaliencyMode::FAST] {
+        let raw = |c: &[f32]| {
+            let o = SaliencyOptions { mode, ..exact() };
+            mesh_saliency(&mesh, c, &o).expect("valid input")
+        };
+        let shaded = |c: &[f32]| {
+            let o = SaliencyOptions { mode, ..shading() };
+            mesh_saliency(&mesh, c, &o).expect("valid input")
+        };
+        let (raw_clean, raw_spiked) = (raw(&clean), raw(&spiked));
+        let (shaded_clean, shaded_spiked) = (shaded(&clean), shaded(&spiked));
+        let raw_iou = top_fraction_iou(&raw_clean, &raw_spiked, 0.1);
+        let shaded_iou = top_fraction_iou(&shaded_clean, &shaded_spiked, 0.1);
+        println!(
+            "{mode:?}: above 0.1, raw {:.3} -> {:.3}, shading {:.3} -> {:.3}; top-10% IoU with \
+             the clean mesh: raw {raw_iou:.3}, shading {shaded_iou:.3}",
+            fraction_above(&raw_clean, 0.1),
+            fraction_above(&raw_spiked, 0.1),
+            fraction_above(&shaded_clean, 0.1),
+            fraction_above(&shaded_spiked, 0.1),
+        );
+        assert!(
+            fraction_above(&raw_spiked, 0.1) < 0.05,
+            "{mode:?}: the outlier no longer dominates raw saliency; the test lost its point"
+        );
+        assert!(
+            fraction_above(&shaded_spiked, 0.1) >= 0.8 * fraction_above(&shaded_clean, 0.1),
+            "{mode:?}: the outlier collapsed the shading saliency"
+        );
+        assert!(shaded_iou >= 0.8, "{mode:?}: top-10% IoU {shaded_iou}");
+        assert_unit_range(&shaded_spiked, "spiked");
+        assert_eq!(shaded_spiked.iter().fold(0.0f32, |m, &v| m.max(v)), 1.0);
+    }
+}
+
+#[test]
+fn shading_normalization_keeps_the_order_of_the_definition_without_outliers() {
+    // Smooth analytic curvature has no outliers beyond the fence, so shading is raw divided
+    // by its 99th percentile: the same order, values only larger.
+    let mesh = mesh_of(&bumpy_sphere(64, Tessellation::Regular, 3));
+    let c = default_curvature(&mesh);
+    let raw = mesh_saliency(&mesh, &c, &exact()).expect("valid");
+    let shaded = mesh_saliency(
+        &mesh,
+        &c,
+        &SaliencyOptions {
+            mode: SaliencyMode::Exact,
+            ..shading()
+        },
+    )
+    .expect("valid");
+    let mut sorted = raw.clone();
+    sorted.sort_by(f32::total_cmp);
+    let p99 = sorted[(sorted.len() - 1) * 99 / 100];
+    for (r, s) in raw.iter().zip(&shaded) {
+        let expected = (r / p99).min(1.0);
+        assert!(
+            (s - expected).abs() <= 1e-5,
+            "raw {r}: shading {s}, expected {expected}"
+        );
+    }
+}
+
+#[test]
+fn shading_saliency_spreads_over_the_car_and_its_parts() {
+    let Some(dir) = shared_meshes() else { return };
+    let (positions, indices) = load(&dir.join("lamborghini_huracan_gt3.obj"));
+    let mesh = SurfaceMesh::new(&positions, &indices).expect("car");
+    let c = default_curvature(&mesh);
+    let raw = mesh_saliency(&mesh, &c, &SaliencyOptions::auto()).expect("valid");
+    let shaded = mesh_saliency(&mesh, &c, &shading()).expect("valid");
+    let above = fraction_above(&shaded, 0.1);
+    println!(
+        "car: above 0.1, raw {:.4}, shading {above:.4}",
+        fraction_above(&raw, 0.1)
+    );
+    assert_unit_range(&shaded, "car");
+    assert!(
+        above >= 0.10,
+        "only {above} of the car's vertices above 0.1"
+    );
+
+    // The most salient decile lies on many parts, not on one.
+    let labels = components(&mesh);
+    let top = top_decile(&shaded);
+    let mut per_part = std::collections::HashMap::<u32, usize>::new();
+    for &v in &top {
+        *per_part.entry(labels[v]).or_default() += 1;
+    }
+    let largest = per_part.values().max().copied().unwrap_or(0) as f64 / top.len() as f64;
+    let substantial = per_part
+        .values()
+        .filter(|&&n| n as f64 >= 0.02 * top.len() as f64)
+        .count();
+    println!(
+        "car: top decile on {} parts, {substantial} with at least 2 % of it, the largest {:.1} %",
+        per_part.len(),
+        100.0 * largest
+    );
+    assert!(
+        substantial >= 5,
+        "top decile on {substantial} substantial parts"
+    );
+    assert!(largest <= 0.5, "one part holds {largest} of the top decile");
+}
+
+#[test]
+fn shading_normalization_changes_the_spread_not_what_is_salient() {
+    let Some(dir) = shared_meshes() else { return };
+    for name in ["nefertiti_lowres", "spot_triangulated", "dancing_girl"] {
+        let (positions, indices) = load(&dir.join(format!("{name}.obj")));
+        let mesh = SurfaceMesh::new(&positions, &indices).expect(name);
+        let c = default_curvature(&mesh);
+        let raw = mesh_saliency(&mesh, &c, &SaliencyOptions::auto()).expect("valid");
+        let shaded = mesh_saliency(&mesh, &c, &shading()).expect("valid");
+        let iou = top_fraction_iou(&raw, &shaded, 0.1);
+        println!(
+            "{name}: top-10% IoU shading/raw {iou:.3}; above 0.1 raw {:.3}, shading {:.3}",
+            fraction_above(&raw, 0.1),
+            fraction_above(&shaded, 0.1)
+        );
+        assert!(iou >= 0.6, "{name}: top-10% IoU {iou}");
+        assert!(fraction_above(&shaded, 0.1) >= fraction_above(&raw, 0.1));
+    }
+}
+
+#[test]
+fn saliency_is_bit_identical_for_any_thread_count() {
+    // Baked files and tests must not depend on the machine's core count.
+    let mesh = mesh_of(&bumpy_sphere(
+        160,
+        Tessellation::Jittered { amount: 0.4 },
+        13,
+    ));
+    let c = default_curvature(&mesh);
+    for options in every_mode() {
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a thread pool")
+                .install(|| mesh_saliency(&mesh, &c, &options).expect("valid input"))
+        };
+        let one = run(1);
+        for threads in [2, 3] {
+            let many = run(threads);
+            let same = one
+                .iter()
+                .zip(&many)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(
+                same,
+                "{:?}, {:?}: 1 and {threads} threads differ",
+                options.mode, options.normalization
+            );
+        }
+    }
 }

@@ -8,6 +8,10 @@
 //! Meshes: analytic ellipsoids at four resolutions always; with `XTOON_MESHES` set, also
 //! spot, dancing_girl, nefertiti_lowres and koala, and nefertiti_lowres refined by one and
 //! two steps of Loop subdivision (derivatives of the shared mesh, labelled as such).
+//!
+//! With `XTOON_MESHES` set it also tabulates the saliency distribution of every shared mesh
+//! under both normalizations (`saliency_distribution.svg`), and times cold `xtoon analyze`
+//! processes against warm calls.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -20,7 +24,8 @@ use plotters::prelude::*;
 use bevy_xtoon::geometry::compare::{spearman, top_fraction_iou};
 use bevy_xtoon::geometry::shapes::{Surface, Tessellation, tessellate};
 use bevy_xtoon::geometry::{
-    CurvatureMethod, SaliencyMode, SaliencyOptions, SurfaceMesh, mesh_saliency,
+    CurvatureMethod, SaliencyMode, SaliencyNormalization, SaliencyOptions, SurfaceMesh,
+    mesh_saliency,
 };
 
 /// The fast-mode qualities charted.
@@ -48,6 +53,42 @@ pub struct SaliencySample {
     pub spearman: f64,
     /// Intersection over union of the 10 % most salient vertices with exact's.
     pub top_iou: f64,
+    /// [`SaliencySample::spearman`] under [`SaliencyNormalization::Shading`].
+    pub spearman_shading: f64,
+    /// [`SaliencySample::top_iou`] under [`SaliencyNormalization::Shading`].
+    pub top_iou_shading: f64,
+}
+
+/// How one mesh's saliency is distributed under one normalization (auto mode).
+#[derive(Debug, Clone)]
+pub struct SaliencyDistribution {
+    /// Mesh file name.
+    pub mesh: String,
+    /// Surface vertices.
+    pub vertices: usize,
+    /// The normalization.
+    pub normalization: SaliencyNormalization,
+    /// The 10th, 50th, 90th and 99th percentiles.
+    pub quantiles: [f32; 4],
+    /// Share of the vertices above 0.1.
+    pub above_tenth: f64,
+    /// Top-10 % IoU with the raw normalization (1 for raw itself).
+    pub top_iou_with_raw: f64,
+}
+
+/// One cold `xtoon analyze` process against the same mode in this warm process.
+#[derive(Debug, Clone)]
+pub struct ColdSample {
+    /// Mesh file name.
+    pub mesh: String,
+    /// Surface vertices.
+    pub vertices: usize,
+    /// `exact`, `fast` or `auto`.
+    pub mode: &'static str,
+    /// Best of 3 in this process, curvature excluded.
+    pub warm_seconds: f64,
+    /// Median `seconds.saliency` of 3 `xtoon analyze --timings` processes.
+    pub cold_seconds: f64,
 }
 
 /// A mesh of the report: name, positions, triangle list.
@@ -187,6 +228,14 @@ pub fn measure_saliency() -> Result<Vec<SaliencySample>, Box<dyn std::error::Err
         let (seconds, exact) = timed(runs, || {
             mesh_saliency(&mesh, &curvature, &exact_options).unwrap_or_default()
         });
+        let shading = |options: SaliencyOptions| {
+            let options = SaliencyOptions {
+                normalization: SaliencyNormalization::Shading,
+                ..options
+            };
+            mesh_saliency(&mesh, &curvature, &options).unwrap_or_default()
+        };
+        let exact_shading = shading(exact_options);
         samples.push(SaliencySample {
             mesh: name.clone(),
             vertices: n,
@@ -194,6 +243,8 @@ pub fn measure_saliency() -> Result<Vec<SaliencySample>, Box<dyn std::error::Err
             seconds,
             spearman: 1.0,
             top_iou: 1.0,
+            spearman_shading: 1.0,
+            top_iou_shading: 1.0,
         });
         for q in CELLS_PER_SIGMA {
             let options = SaliencyOptions {
@@ -203,6 +254,7 @@ pub fn measure_saliency() -> Result<Vec<SaliencySample>, Box<dyn std::error::Err
             let (seconds, fast) = timed(3, || {
                 mesh_saliency(&mesh, &curvature, &options).unwrap_or_default()
             });
+            let fast_shading = shading(options);
             samples.push(SaliencySample {
                 mesh: name.clone(),
                 vertices: n,
@@ -210,9 +262,158 @@ pub fn measure_saliency() -> Result<Vec<SaliencySample>, Box<dyn std::error::Err
                 seconds,
                 spearman: spearman(&exact, &fast),
                 top_iou: top_fraction_iou(&exact, &fast, 0.1),
+                spearman_shading: spearman(&exact_shading, &fast_shading),
+                top_iou_shading: top_fraction_iou(&exact_shading, &fast_shading, 0.1),
             });
         }
     }
+    Ok(samples)
+}
+
+/// The `q` quantile of `values` (rank ⌊(n − 1) q⌋ of the sorted values).
+fn quantile(sorted: &[f32], q: f64) -> f32 {
+    sorted
+        .get(((sorted.len().max(1) - 1) as f64 * q) as usize)
+        .copied()
+        .unwrap_or(0.0)
+}
+
+/// The saliency distribution of every shared mesh (`XTOON_MESHES`; none without it) under
+/// both normalizations, in auto mode as the plugin computes it.
+pub fn measure_distributions() -> Result<Vec<SaliencyDistribution>, Box<dyn std::error::Error>> {
+    let Some(dir) = std::env::var_os("XTOON_MESHES").map(PathBuf::from) else {
+        return Ok(Vec::new());
+    };
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("obj" | "stl")))
+        .collect();
+    files.sort();
+    let mut rows = Vec::new();
+    for path in files {
+        let loaded = xtoon_geometry::io::load_mesh(&path)?;
+        let mesh = SurfaceMesh::new(&loaded.positions, &loaded.indices)?;
+        let curvature = mesh.curvature(CurvatureMethod::default()).mean;
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let mut raw = Vec::new();
+        for normalization in SaliencyNormalization::ALL {
+            let options = SaliencyOptions {
+                normalization,
+                ..SaliencyOptions::auto()
+            };
+            let values = mesh_saliency(&mesh, &curvature, &options)?;
+            if normalization == SaliencyNormalization::Raw {
+                raw = values.clone();
+            }
+            let mut sorted = values.clone();
+            sorted.sort_by(f32::total_cmp);
+            rows.push(SaliencyDistribution {
+                mesh: name.clone(),
+                vertices: mesh.vertex_count(),
+                normalization,
+                quantiles: [0.1, 0.5, 0.9, 0.99].map(|q| quantile(&sorted, q)),
+                above_tenth: values.iter().filter(|&&v| v > 0.1).count() as f64
+                    / values.len().max(1) as f64,
+                top_iou_with_raw: top_fraction_iou(&raw, &values, 0.1),
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// `seconds.saliency` of one `xtoon analyze --timings` process run by `xtoon`.
+fn cold_saliency_seconds(
+    xtoon: &Path,
+    mesh: &Path,
+    mode: &str,
+    csv: &Path,
+) -> Result<f64, Box<dyn std::error::Error>> {
+    let output = std::process::Command::new(xtoon)
+        .arg("analyze")
+        .arg(mesh)
+        .arg("--out")
+        .arg(csv)
+        .args([
+            "--attributes",
+            "curvature,saliency",
+            "--saliency-mode",
+            mode,
+            "--timings",
+        ])
+        .output()?;
+    if !output.status.success() {
+        return Err(format!(
+            "xtoon analyze {}: {}",
+            mesh.display(),
+            String::from_utf8_lossy(&output.stderr)
+        )
+        .into());
+    }
+    let text = String::from_utf8_lossy(&output.stdout);
+    let seconds = text
+        .split("\"saliency\":")
+        .nth(1)
+        .and_then(|rest| rest.split(['}', ',']).next())
+        .and_then(|number| number.trim().parse().ok())
+        .ok_or_else(|| format!("no saliency timing in {text:?}"))?;
+    Ok(seconds)
+}
+
+/// Cold processes against warm calls: exact on nefertiti_lowres and koala, and exact, fast
+/// and auto on the Lamborghini. Needs `XTOON_MESHES` and `xtoon` as the running executable
+/// (as in `xtoon report saliency`); empty otherwise.
+pub fn measure_cold() -> Result<Vec<ColdSample>, Box<dyn std::error::Error>> {
+    let Some(dir) = std::env::var_os("XTOON_MESHES").map(PathBuf::from) else {
+        return Ok(Vec::new());
+    };
+    let xtoon = std::env::current_exe()?;
+    if xtoon.file_stem().and_then(|s| s.to_str()) != Some("xtoon") {
+        return Ok(Vec::new());
+    }
+    let csv = std::env::temp_dir().join(format!("xtoon_cold_{}.csv", std::process::id()));
+    let cases: [(&str, &[&str]); 3] = [
+        ("nefertiti_lowres.obj", &["exact"]),
+        ("koala.obj", &["exact"]),
+        ("lamborghini_huracan_gt3.obj", &["exact", "fast", "auto"]),
+    ];
+    let mut samples = Vec::new();
+    for (name, modes) in cases {
+        let path = dir.join(name);
+        let loaded = xtoon_geometry::io::load_mesh(&path)?;
+        let mesh = SurfaceMesh::new(&loaded.positions, &loaded.indices)?;
+        let curvature = mesh.curvature(CurvatureMethod::default()).mean;
+        for &mode in modes {
+            let saliency_mode = match mode {
+                "exact" => SaliencyMode::Exact,
+                "fast" => SaliencyMode::FAST,
+                _ => SaliencyMode::AUTO,
+            };
+            let options = SaliencyOptions {
+                mode: saliency_mode,
+                ..SaliencyOptions::default()
+            };
+            // Interleaved: a cold process, then a warm call, three times.
+            let (mut cold, mut warm) = (Vec::new(), f64::INFINITY);
+            for _ in 0..3 {
+                cold.push(cold_saliency_seconds(&xtoon, &path, mode, &csv)?);
+                let start = Instant::now();
+                mesh_saliency(&mesh, &curvature, &options)?;
+                warm = warm.min(start.elapsed().as_secs_f64());
+            }
+            cold.sort_by(f64::total_cmp);
+            samples.push(ColdSample {
+                mesh: name.to_string(),
+                vertices: mesh.vertex_count(),
+                mode,
+                warm_seconds: warm,
+                cold_seconds: cold[1],
+            });
+        }
+    }
+    let _ = std::fs::remove_file(&csv);
     Ok(samples)
 }
 
@@ -223,6 +424,11 @@ pub fn write_saliency_report(out_dir: &Path) -> Result<String, Box<dyn std::erro
     let samples = measure_saliency()?;
     let peak = peak_resident_bytes();
     draw_chart(&out_dir.join("saliency_chart.svg"), &samples)?;
+    let distributions = measure_distributions()?;
+    if !distributions.is_empty() {
+        draw_distribution_chart(&out_dir.join("saliency_distribution.svg"), &distributions)?;
+    }
+    let cold = measure_cold()?;
 
     let mut md = String::new();
     writeln!(md, "# Saliency: exact against fast\n")?;
@@ -238,9 +444,10 @@ pub fn write_saliency_report(out_dir: &Path) -> Result<String, Box<dyn std::erro
     )?;
     writeln!(
         md,
-        "| mesh | vertices | mode | seconds | Spearman | top-10 % IoU |"
+        "| mesh | vertices | mode | seconds | Spearman | top-10 % IoU | Spearman, shading | \
+         top-10 % IoU, shading |"
     )?;
-    writeln!(md, "|---|---:|---|---:|---:|---:|")?;
+    writeln!(md, "|---|---:|---|---:|---:|---:|---:|---:|")?;
     for s in &samples {
         let mode = match s.cells_per_sigma {
             None => "exact".to_string(),
@@ -248,9 +455,75 @@ pub fn write_saliency_report(out_dir: &Path) -> Result<String, Box<dyn std::erro
         };
         writeln!(
             md,
-            "| {} | {} | {} | {:.3} | {:.4} | {:.4} |",
-            s.mesh, s.vertices, mode, s.seconds, s.spearman, s.top_iou
+            "| {} | {} | {} | {:.3} | {:.4} | {:.4} | {:.4} | {:.4} |",
+            s.mesh,
+            s.vertices,
+            mode,
+            s.seconds,
+            s.spearman,
+            s.top_iou,
+            s.spearman_shading,
+            s.top_iou_shading
         )?;
+    }
+    writeln!(
+        md,
+        "\nThe last two columns compare fast with exact when both use the shading \
+         normalization (`SaliencyNormalization::Shading`, what the styles use); the others use \
+         Lee et al.'s raw definition."
+    )?;
+    if !distributions.is_empty() {
+        writeln!(md, "\n## Distribution on the shared meshes\n")?;
+        writeln!(
+            md,
+            "Auto mode, default curvature, per surface vertex. Percentiles P10, P50, P90, P99; \
+             the share above 0.1; and the overlap of the 10 % most salient vertices with raw's \
+             (intersection over union). Chart: `saliency_distribution.svg`.\n"
+        )?;
+        writeln!(
+            md,
+            "| mesh | vertices | normalization | P10 | P50 | P90 | P99 | above 0.1 | top-10 % IoU with raw |"
+        )?;
+        writeln!(md, "|---|---:|---|---:|---:|---:|---:|---:|---:|")?;
+        for d in &distributions {
+            let [p10, p50, p90, p99] = d.quantiles;
+            writeln!(
+                md,
+                "| {} | {} | {} | {p10:.2e} | {p50:.2e} | {p90:.2e} | {p99:.2e} | {:.1} % | {:.3} |",
+                d.mesh,
+                d.vertices,
+                d.normalization.name(),
+                100.0 * d.above_tenth,
+                d.top_iou_with_raw
+            )?;
+        }
+    }
+    if !cold.is_empty() {
+        writeln!(md, "\n## Cold processes against warm calls\n")?;
+        writeln!(
+            md,
+            "Cold: the median `seconds.saliency` of 3 `xtoon analyze --attributes \
+             curvature,saliency --saliency-mode MODE --timings` processes, what a game pays on \
+             load. Warm: the best of 3 calls in the report's process, interleaved with them. \
+             Raw normalization; the shading one adds two quantiles (under 1 %).\n"
+        )?;
+        writeln!(
+            md,
+            "| mesh | vertices | mode | warm s | cold s | cold / warm |"
+        )?;
+        writeln!(md, "|---|---:|---|---:|---:|---:|")?;
+        for c in &cold {
+            writeln!(
+                md,
+                "| {} | {} | {} | {:.3} | {:.3} | {:.2} |",
+                c.mesh,
+                c.vertices,
+                c.mode,
+                c.warm_seconds,
+                c.cold_seconds,
+                c.cold_seconds / c.warm_seconds.max(1e-9)
+            )?;
+        }
     }
     if let Some(bytes) = peak {
         writeln!(
@@ -269,6 +542,72 @@ pub fn write_saliency_report(out_dir: &Path) -> Result<String, Box<dyn std::erro
     )?;
     std::fs::write(out_dir.join("saliency_results.md"), &md)?;
     Ok(md)
+}
+
+/// Share of vertices above 0.1 per shared mesh, raw beside shading.
+fn draw_distribution_chart(
+    path: &Path,
+    rows: &[SaliencyDistribution],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let meshes: Vec<&str> = rows
+        .iter()
+        .filter(|r| r.normalization == SaliencyNormalization::Raw)
+        .map(|r| r.mesh.as_str())
+        .collect();
+    let root = SVGBackend::new(path, (1040, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Share of vertices with saliency above 0.1: raw (Lee et al.) and shading",
+            ("sans-serif", 20),
+        )
+        .margin(16)
+        .x_label_area_size(150)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..meshes.len() as f64, 0.0..1.0f64)?;
+    let labels = meshes.clone();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(meshes.len() * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 0.26 {
+                labels.get(i).map(|s| s.to_string()).unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .x_label_style(
+            ("sans-serif", 13)
+                .into_font()
+                .transform(FontTransform::Rotate90),
+        )
+        .y_desc("share of vertices above 0.1")
+        .draw()?;
+    for (k, normalization) in SaliencyNormalization::ALL.into_iter().enumerate() {
+        let color = mesh_color(k);
+        chart
+            .draw_series(
+                rows.iter()
+                    .filter(|r| r.normalization == normalization)
+                    .enumerate()
+                    .map(|(i, r)| {
+                        let x0 = i as f64 + 0.1 + 0.4 * k as f64;
+                        Rectangle::new([(x0, 0.0), (x0 + 0.4, r.above_tenth)], color.filled())
+                    }),
+            )?
+            .label(normalization.name())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    root.present()?;
+    Ok(())
 }
 
 fn mesh_color(index: usize) -> RGBColor {

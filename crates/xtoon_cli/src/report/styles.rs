@@ -62,6 +62,7 @@ pub fn render_style_picture(
         style,
         None,
         size,
+        CAMERA_EYE,
         out,
     )
 }

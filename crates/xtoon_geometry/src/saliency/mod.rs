@@ -57,6 +57,28 @@
 //!   and |H| differ only where H changes sign: |H| folds saddles (H < 0) onto bumps and
 //!   makes a bump–saddle transition less salient.
 //!
+//! # Shading normalization
+//!
+//! Steps 1–6 are Lee et al.'s definition ([`SaliencyNormalization::Raw`]). Its min–max
+//! steps let one extreme value set the scale for the whole mesh: a game car built of many
+//! small, sharply curved parts (bolts, wing edges) has max |H| 12,000× its 99th percentile,
+//! and all but 98 of its vertices stay below 0.01. That suits finding the few most salient
+//! points, not a shading axis. [`SaliencyNormalization::Shading`], what the styles use,
+//! changes two steps and keeps the rest:
+//!
+//! - before step 3, `C ← clamp(C, −F, F)` with `F = 4 · P₉₉(|C|)`
+//!   ([`SHADING_CURVATURE_FENCE`]), so outlier parts stop dominating their neighbourhood's
+//!   Gaussian means;
+//! - after step 6, `S ← min(1, S / P₉₉(S))` ([`SHADING_PERCENTILE`]), so the most salient
+//!   1 % saturate and the rest spread over `[0, 1]`.
+//!
+//! `Pq` is the element at rank ⌊(n − 1) q⌋ of the sorted values over the vertices in
+//! triangles. Where a quantile is 0 its step is skipped. The second step is monotone, so
+//! only the fence can change which vertices are most salient: on ordinary meshes it cuts
+//! nothing (Nefertiti, Spot, koala: top-10 % IoU with raw ≥ 0.99), on Dancing Girl, whose
+//! |H| peaks at 33× its 99th percentile, 0.67. `docs/saliency_results.md` has the
+//! distributions of both on every shared mesh.
+//!
 //! # Exact mode
 //!
 //! [`SaliencyMode::Exact`] evaluates the definition as written, in f64. Vertices are
@@ -198,11 +220,56 @@ pub enum SaliencyBoundingBox {
     AxisAligned,
 }
 
+/// How the saliency is scaled to `[0, 1]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SaliencyNormalization {
+    /// Lee et al.'s definition exactly (steps 1–6 of the module documentation): min–max,
+    /// so the most salient vertex is 1 and a few extreme values can hold every other vertex
+    /// near 0 (a game car: median 1e-5).
+    #[default]
+    Raw,
+    /// For shading, the default of the styles: mean curvature beyond
+    /// [`SHADING_CURVATURE_FENCE`] × its 99th percentile (of |C|) is clamped to that fence
+    /// before the Gaussian means, and the result is divided by its own
+    /// [`SHADING_PERCENTILE`] and clamped to 1. Salient regions spread over `[0, 1]` instead
+    /// of collapsing under a handful of outlier parts. See "Shading normalization" in the
+    /// module documentation.
+    Shading,
+}
+
+impl SaliencyNormalization {
+    /// Every normalization, in the order of [`SaliencyNormalization::name`]s' listing.
+    pub const ALL: [SaliencyNormalization; 2] =
+        [SaliencyNormalization::Raw, SaliencyNormalization::Shading];
+
+    /// The name used on the command line: `raw` or `shading`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SaliencyNormalization::Raw => "raw",
+            SaliencyNormalization::Shading => "shading",
+        }
+    }
+}
+
+/// [`SaliencyNormalization::Shading`] clamps |C| at this multiple of its 99th percentile.
+/// A fence, not the percentile itself, so that ordinary meshes keep their curvature
+/// untouched (on Nefertiti, Spot and koala the most salient 10 % are unchanged, IoU ≥ 0.99)
+/// while numerical outliers are cut: on the Lamborghini max |H| is 12,000× its 99th
+/// percentile.
+pub const SHADING_CURVATURE_FENCE: f64 = 4.0;
+
+/// [`SaliencyNormalization::Shading`] divides by this quantile of the saliency (over the
+/// vertices in triangles), so the most salient 1 % saturate at 1.
+pub const SHADING_PERCENTILE: f64 = 0.99;
+
 /// Parameters of [`mesh_saliency`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SaliencyOptions {
     /// Exact or fast evaluation.
     pub mode: SaliencyMode,
+    /// Lee et al.'s min–max scaling ([`SaliencyNormalization::Raw`], the default of these
+    /// options) or the outlier-robust one the styles shade with.
+    pub normalization: SaliencyNormalization,
     /// Signed or unsigned mean curvature.
     pub curvature: SaliencyCurvature,
     /// ε as a fraction of the bounding-box diagonal, in `[1e-5, 0.05]`.
@@ -215,6 +282,7 @@ impl Default for SaliencyOptions {
     fn default() -> Self {
         Self {
             mode: SaliencyMode::Exact,
+            normalization: SaliencyNormalization::Raw,
             curvature: SaliencyCurvature::SignedMean,
             epsilon: DEFAULT_SALIENCY_EPSILON,
             bounding_box: SaliencyBoundingBox::Principal,
@@ -236,6 +304,14 @@ impl SaliencyOptions {
         Self {
             mode: SaliencyMode::AUTO,
             ..Self::default()
+        }
+    }
+
+    /// What the styles shade with: auto mode and [`SaliencyNormalization::Shading`].
+    pub fn shading() -> Self {
+        Self {
+            normalization: SaliencyNormalization::Shading,
+            ..Self::auto()
         }
     }
 }
@@ -302,7 +378,7 @@ pub fn mesh_saliency(
     }
     let all_positions = mesh.normalized_positions();
     let points: Vec<DVec3> = active.iter().map(|&v| all_positions[v as usize]).collect();
-    let curvature: Vec<f64> = active
+    let mut curvature: Vec<f64> = active
         .iter()
         .map(|&v| {
             let c = mean_curvature[v as usize];
@@ -313,6 +389,9 @@ pub fn mesh_saliency(
             }
         })
         .collect();
+    if options.normalization == SaliencyNormalization::Shading {
+        clamp_outliers(&mut curvature);
+    }
     let epsilon = saliency_epsilon(mesh, options);
     let mode = match options.mode {
         SaliencyMode::Auto { cells_per_sigma } => {
@@ -338,7 +417,49 @@ pub fn mesh_saliency(
         }
     };
     let noise_floor = NOISE_FLOOR * curvature.iter().fold(0.0f64, |m, c| m.max(c.abs()));
-    Ok(combine_scales(mesh, &active, &scale_maps, noise_floor))
+    let mut saliency = combine_scales(mesh, &active, &scale_maps, noise_floor);
+    if options.normalization == SaliencyNormalization::Shading {
+        scale_by_percentile(&mut saliency, &active);
+    }
+    Ok(saliency)
+}
+
+/// The `fraction` quantile of `values` (the element at rank ⌊(n − 1) · fraction⌋ of the
+/// sorted values; NaN-free input). Reorders `values`.
+fn quantile(values: &mut [f64], fraction: f64) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let rank = ((values.len() - 1) as f64 * fraction) as usize;
+    *values.select_nth_unstable_by(rank, f64::total_cmp).1
+}
+
+/// Clamps C to ±[`SHADING_CURVATURE_FENCE`] × the 99th percentile of |C|.
+fn clamp_outliers(curvature: &mut [f64]) {
+    let mut magnitudes: Vec<f64> = curvature.iter().map(|c| c.abs()).collect();
+    let fence = SHADING_CURVATURE_FENCE * quantile(&mut magnitudes, 0.99);
+    if fence > 0.0 {
+        for c in curvature.iter_mut() {
+            *c = c.clamp(-fence, fence);
+        }
+    }
+}
+
+/// Divides the active vertices' values by their [`SHADING_PERCENTILE`] and clamps to 1.
+/// Where that quantile is 0 (at least 99 % of the vertices at the minimum) the min–max
+/// values are kept.
+fn scale_by_percentile(saliency: &mut [f32], active: &[u32]) {
+    let mut values: Vec<f64> = active
+        .iter()
+        .map(|&v| saliency[v as usize] as f64)
+        .collect();
+    let reference = quantile(&mut values, SHADING_PERCENTILE);
+    if reference > 0.0 {
+        for &v in active {
+            let s = &mut saliency[v as usize];
+            *s = ((*s as f64 / reference).min(1.0)) as f32;
+        }
+    }
 }
 
 /// ε in the normalized coordinates of [`SurfaceMesh::normalized_positions`] (where the
