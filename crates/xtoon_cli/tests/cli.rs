@@ -672,16 +672,22 @@ fn render_writes_a_picture_or_skips_without_a_gpu() {
     let dir = TempDir::new("render");
     let (mesh, _) = small_sphere_obj(&dir);
     let out = dir.path("toon.png");
-    let run = xtoon(&[
-        OsStr::new("render"),
-        mesh.as_os_str(),
-        OsStr::new("--style"),
-        OsStr::new("toon"),
-        OsStr::new("--out"),
-        out.as_os_str(),
-        OsStr::new("--size"),
-        OsStr::new("64x48"),
-    ]);
+    // `xtoon render` of the sphere in toon at 64 × 48, with `extra` arguments.
+    let render = |extra: &[&str]| {
+        let mut args = vec![
+            OsStr::new("render"),
+            mesh.as_os_str(),
+            OsStr::new("--style"),
+            OsStr::new("toon"),
+            OsStr::new("--out"),
+            out.as_os_str(),
+            OsStr::new("--size"),
+            OsStr::new("64x48"),
+        ];
+        args.extend(extra.iter().map(OsStr::new));
+        xtoon(&args)
+    };
+    let run = render(&[]);
     let message = stderr(&run);
     if !run.status.success() && message.contains("no GPU adapter") {
         assert!(
@@ -695,20 +701,7 @@ fn render_writes_a_picture_or_skips_without_a_gpu() {
     let picture = image::open(&out).expect("a PNG").to_rgba8();
     assert_eq!(picture.dimensions(), (64, 48));
     // A camera of one's own; a camera at the centre, or not three numbers, is a usage error.
-    let with_eye = |eye: &str| {
-        xtoon(&[
-            OsStr::new("render"),
-            mesh.as_os_str(),
-            OsStr::new("--style"),
-            OsStr::new("toon"),
-            OsStr::new("--out"),
-            out.as_os_str(),
-            OsStr::new("--size"),
-            OsStr::new("64x48"),
-            OsStr::new("--eye"),
-            OsStr::new(eye),
-        ])
-    };
+    let with_eye = |eye: &str| render(&["--eye", eye]);
     let run = with_eye("2.5,1,-1");
     assert!(run.status.success(), "{}", stderr(&run));
     for bad in ["0,0,0", "1,2", "1,x,3", "nan,1,1"] {

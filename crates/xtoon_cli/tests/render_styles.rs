@@ -8,14 +8,13 @@
 //! (lavapipe works); without one the test is skipped with a message, unless
 //! `XTOON_REQUIRE_GPU=1`. About 1.3 to 1.7 s per render on lavapipe, 22 renders.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use bevy::math::{Mat4, UVec2, Vec2, Vec3};
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::style::StylePreset;
 use xtoon_cli::report::styles::{CAMERA_EYE, render_style_picture};
-use xtoon_dev::render_capture::{HeadlessRenderer, gpu_required};
+use xtoon_dev::render_capture::gpu_available;
 use xtoon_dev::showcase::{CameraStart, OrbitCamera, style_preset, style_presets};
 
 const SIDE: u32 = 320;
@@ -59,26 +58,6 @@ const VISIBLE_STEP: u8 = 24;
 /// this, so a difference confined to a few pixels does not pass. Measured minimum: 7.1
 /// (X-Toon backlight on the cow); before the tuning, 2.0 (backlight on the head).
 const MIN_MEAN_DIFFERENCE: f32 = 4.0;
-
-/// Whether a GPU adapter is usable; prints why the test is skipped when not (and fails
-/// when `XTOON_REQUIRE_GPU=1`).
-fn gpu_available(test: &str) -> bool {
-    match HeadlessRenderer::new() {
-        Ok(_) => true,
-        Err(error) => {
-            assert!(
-                !gpu_required(),
-                "{test}: XTOON_REQUIRE_GPU=1 but no GPU adapter is usable: {error}"
-            );
-            let _ = writeln!(
-                std::io::stderr(),
-                "SKIPPED {test}: no GPU adapter ({error}); install mesa-vulkan-drivers \
-                 (lavapipe) to run it"
-            );
-            false
-        }
-    }
-}
 
 /// Centred on the bounding box, scaled to a diagonal of 2: where `xtoon render` puts a
 /// mesh (computed here independently of the library).

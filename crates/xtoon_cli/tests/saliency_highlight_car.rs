@@ -14,8 +14,9 @@ use std::path::{Path, PathBuf};
 
 use bevy::prelude::*;
 use bevy_xtoon::volume::ToneVolume;
-use xtoon_dev::render_capture::{HeadlessRenderer, gpu_required};
-use xtoon_dev::showcase::{CameraStart, load_mesh_file, render_still, spawn_sun, style_preset};
+use xtoon_cli::render::render_styled_mesh;
+use xtoon_dev::render_capture::gpu_available;
+use xtoon_dev::showcase::{load_mesh_file, style_preset};
 
 const SIDE: u32 = 480;
 
@@ -41,23 +42,6 @@ fn car() -> Option<PathBuf> {
     Some(PathBuf::from(dir).join("lamborghini_huracan_gt3.obj"))
 }
 
-fn gpu_available() -> bool {
-    match HeadlessRenderer::new() {
-        Ok(_) => true,
-        Err(error) => {
-            assert!(
-                !gpu_required(),
-                "XTOON_REQUIRE_GPU=1 but no GPU adapter is usable: {error}"
-            );
-            let _ = writeln!(
-                std::io::stderr(),
-                "SKIPPED saliency highlight on the car: no GPU adapter ({error})"
-            );
-            false
-        }
-    }
-}
-
 /// Grey level = z: 256 slices, each one sRGB byte, so a pixel's grey byte is the z the
 /// material looked up (times 255), whatever x and y are.
 fn grey_ramp_along_z() -> Image {
@@ -69,25 +53,8 @@ fn grey_ramp_along_z() -> Image {
 
 fn render(mesh: &Mesh, preset: &str, volume: Option<Image>, out: &Path) -> Vec<[u8; 4]> {
     let style = style_preset(preset).unwrap_or_else(|e| panic!("{e}"));
-    let mesh = mesh.clone();
-    let camera = CameraStart {
-        eye: EYE,
-        target: Vec3::ZERO,
-    };
-    render_still(UVec2::splat(SIDE), camera, out, move |app| {
-        app.add_systems(
-            Startup,
-            move |mut commands: Commands,
-                  mut meshes: ResMut<Assets<Mesh>>,
-                  mut images: ResMut<Assets<Image>>| {
-                let volume = volume.clone().map(|image| images.add(image));
-                let mut entity = commands.spawn(Mesh3d(meshes.add(mesh.clone())));
-                style.insert(&mut entity, volume);
-                spawn_sun(&mut commands);
-            },
-        );
-    })
-    .unwrap_or_else(|e| panic!("{preset}: {e}"));
+    render_styled_mesh(mesh.clone(), &style, volume, UVec2::splat(SIDE), EYE, out)
+        .unwrap_or_else(|e| panic!("{preset}: {e}"));
     let picture = image::open(out)
         .unwrap_or_else(|e| panic!("{}: {e}", out.display()))
         .to_rgba8();
@@ -110,7 +77,7 @@ fn saliency_under_highlights(styled: &[[u8; 4]], saliency: &[[u8; 4]]) -> (f64, 
 #[test]
 fn saliency_highlights_land_on_salient_parts_of_the_car() {
     let Some(path) = car() else { return };
-    if !gpu_available() {
+    if !gpu_available("saliency highlight on the car") {
         return;
     }
     let mesh = load_mesh_file(&path).unwrap_or_else(|e| panic!("{e}"));

@@ -159,6 +159,25 @@ pub fn gpu_required() -> bool {
     std::env::var("XTOON_REQUIRE_GPU").is_ok_and(|v| v == "1")
 }
 
+/// Whether a GPU adapter is usable for render test `test`. Without one it prints why the
+/// test is skipped and returns false, or fails when [`gpu_required`].
+pub fn gpu_available(test: &str) -> bool {
+    match HeadlessRenderer::new() {
+        Ok(_) => true,
+        Err(error) => {
+            assert!(
+                !gpu_required(),
+                "{test}: XTOON_REQUIRE_GPU=1 but no GPU adapter is usable: {error}"
+            );
+            eprintln!(
+                "SKIPPED {test}: no GPU adapter ({error}); install mesa-vulkan-drivers \
+                 (lavapipe) to run it"
+            );
+            false
+        }
+    }
+}
+
 /// A Bevy app that renders into images on demand.
 pub struct HeadlessRenderer {
     app: App,
