@@ -282,9 +282,10 @@ struct RenderArgs {
     #[arg(long, value_name = "FILE")]
     volume: Option<PathBuf>,
     /// Camera position, looking at the mesh's centre; the mesh is centred and scaled to a
-    /// bounding-box diagonal of 2, y up
-    #[arg(long, value_name = "X,Y,Z", default_value = "0,0.35,3.1", value_parser = parse_eye)]
-    eye: Vec3,
+    /// bounding-box diagonal of 2, y up [default: 0,0.35,3.1]
+    // Optional rather than a clap default, so that the default is `RENDER_EYE` itself.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_eye)]
+    eye: Option<Vec3>,
 }
 
 /// `X,Y,Z`: three finite numbers, not all zero (the camera must not sit at the centre).
@@ -517,7 +518,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
         &out,
         args.size,
         args.volume.as_deref(),
-        args.eye,
+        args.eye.unwrap_or(xtoon_cli::render::RENDER_EYE),
     )
     .map_err(CliError::Other)?;
     eprintln!("xtoon: wrote {}", out.display());

@@ -813,10 +813,6 @@ fn top_decile(values: &[f32]) -> Vec<usize> {
         .collect()
 }
 
-fn shading() -> SaliencyOptions {
-    SaliencyOptions::shading()
-}
-
 #[test]
 fn shading_normalization_survives_one_outlier_vertex() {
     // One vertex with a curvature 10⁶ times the rest, as a near-degenerate part of a game
@@ -836,7 +832,10 @@ fn shading_normalization_survives_one_outlier_vertex() {
             mesh_saliency(&mesh, c, &o).expect("valid input")
         };
         let shaded = |c: &[f32]| {
-            let o = SaliencyOptions { mode, ..shading() };
+            let o = SaliencyOptions {
+                mode,
+                ..SaliencyOptions::shading()
+            };
             mesh_saliency(&mesh, c, &o).expect("valid input")
         };
         let (raw_clean, raw_spiked) = (raw(&clean), raw(&spiked));
@@ -877,7 +876,7 @@ fn shading_normalization_keeps_the_order_of_the_definition_without_outliers() {
         &c,
         &SaliencyOptions {
             mode: SaliencyMode::Exact,
-            ..shading()
+            ..SaliencyOptions::shading()
         },
     )
     .expect("valid");
@@ -900,7 +899,7 @@ fn shading_saliency_spreads_over_the_car_and_its_parts() {
     let mesh = SurfaceMesh::new(&positions, &indices).expect("car");
     let c = default_curvature(&mesh);
     let raw = mesh_saliency(&mesh, &c, &SaliencyOptions::auto()).expect("valid");
-    let shaded = mesh_saliency(&mesh, &c, &shading()).expect("valid");
+    let shaded = mesh_saliency(&mesh, &c, &SaliencyOptions::shading()).expect("valid");
     let above = fraction_above(&shaded, 0.1);
     println!(
         "car: above 0.1, raw {:.4}, shading {above:.4}",
@@ -944,7 +943,7 @@ fn shading_normalization_changes_the_spread_not_what_is_salient() {
         let mesh = SurfaceMesh::new(&positions, &indices).expect(name);
         let c = default_curvature(&mesh);
         let raw = mesh_saliency(&mesh, &c, &SaliencyOptions::auto()).expect("valid");
-        let shaded = mesh_saliency(&mesh, &c, &shading()).expect("valid");
+        let shaded = mesh_saliency(&mesh, &c, &SaliencyOptions::shading()).expect("valid");
         let iou = top_fraction_iou(&raw, &shaded, 0.1);
         println!(
             "{name}: top-10% IoU shading/raw {iou:.3}; above 0.1 raw {:.3}, shading {:.3}",
