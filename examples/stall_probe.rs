@@ -43,8 +43,7 @@ use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::{
-    AnalysisExecution, AnalysisSettings, AnalysisStats, AnalysisStatus, MeshAnalysisMessage,
-    MeshAnalysisRegistry,
+    AnalysisExecution, AnalysisStats, AnalysisStatus, MeshAnalysisMessage, MeshAnalysisRegistry,
 };
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::style::SaliencyHighlight;
@@ -132,16 +131,13 @@ fn main() {
 
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, AssetPlugin::default(), MeshPlugin))
-        .add_plugins(XToonPlugin {
-            analysis: AnalysisSettings {
-                execution: if no_threads {
-                    AnalysisExecution::MainThread
-                } else {
-                    AnalysisExecution::Auto
-                },
-                ..default()
-            },
-        })
+        .add_plugins(
+            XToonPlugin::default().with_analysis_execution(if no_threads {
+                AnalysisExecution::MainThread
+            } else {
+                AnalysisExecution::Auto
+            }),
+        )
         .init_resource::<Outcome>()
         .add_systems(Last, watch);
     if !multi_threaded {

@@ -277,16 +277,9 @@ pub(crate) struct StyleMaterialAssets<'w> {
 /// Keeps the [`StyleSources`] entry of style `S` up to date on every entity whose `S` was
 /// added, changed or removed, and on every entity with `S` when the pixel scale
 /// ([`XToonScaleFactor`](crate::plugin::XToonScaleFactor)) changed.
-#[allow(
-    clippy::type_complexity,
-    reason = "the changed styles and all styles, one of them used per run"
-)]
 fn collect_style<S: XToonStyle>(
     mut commands: Commands,
-    mut styles: ParamSet<(
-        Query<(Entity, &S, Option<&mut StyleSources>), Changed<S>>,
-        Query<(Entity, &S, Option<&mut StyleSources>)>,
-    )>,
+    mut styles: Query<(Entity, Ref<S>, Option<&mut StyleSources>)>,
     mut removed: RemovedComponents<S>,
     mut sources: Query<&mut StyleSources, Without<S>>,
     mut assets: StyleMaterialAssets,
@@ -297,13 +290,18 @@ fn collect_style<S: XToonStyle>(
             sources.remove(type_id);
         }
     }
-    if assets.scale.is_changed() {
-        for (entity, style, sources) in &mut styles.p1() {
-            collect_one(&mut commands, entity, style, sources, &mut assets, type_id);
-        }
-    } else {
-        for (entity, style, sources) in &mut styles.p0() {
-            collect_one(&mut commands, entity, style, sources, &mut assets, type_id);
+    // A `Changed<S>` filter would visit every entity with `S` just the same.
+    let rescale = assets.scale.is_changed();
+    for (entity, style, sources) in &mut styles {
+        if rescale || style.is_changed() {
+            collect_one(
+                &mut commands,
+                entity,
+                &*style,
+                sources,
+                &mut assets,
+                type_id,
+            );
         }
     }
 }
@@ -323,9 +321,7 @@ fn collect_one<S: XToonStyle>(
         .unwrap_or_else(|| assets.library.handle(style.volume_source(), &assets.images));
     let mut material = style.material(volume);
     // Styles give pixel sizes in logical pixels; the shader works in physical ones.
-    if material.screen_tile_px > 0.0 {
-        material.screen_tile_px *= assets.scale.0;
-    }
+    material.screen_tile_px *= assets.scale.0;
     let material = assets.cache.get_or_add(material, &mut assets.materials);
     let entry = StyleEntry {
         type_id,

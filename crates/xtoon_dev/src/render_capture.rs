@@ -162,20 +162,7 @@ pub fn gpu_required() -> bool {
 /// Whether a GPU adapter is usable for render test `test`. Without one it prints why the
 /// test is skipped and returns false, or fails when [`gpu_required`].
 pub fn gpu_available(test: &str) -> bool {
-    match HeadlessRenderer::new() {
-        Ok(_) => true,
-        Err(error) => {
-            assert!(
-                !gpu_required(),
-                "{test}: XTOON_REQUIRE_GPU=1 but no GPU adapter is usable: {error}"
-            );
-            eprintln!(
-                "SKIPPED {test}: no GPU adapter ({error}); install mesa-vulkan-drivers \
-                 (lavapipe) to run it"
-            );
-            false
-        }
-    }
+    HeadlessRenderer::for_test(test, |_| {}).is_some()
 }
 
 /// A Bevy app that renders into images on demand.

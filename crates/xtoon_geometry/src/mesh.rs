@@ -449,15 +449,7 @@ impl SurfaceMesh {
     /// Maps per-surface-vertex values to every original vertex (length: original vertex count).
     pub fn scatter<T: Copy + Send + Sync>(&self, per_surface_vertex: &[T]) -> Vec<T> {
         let map = &self.original_to_surface;
-        if map.len() >= PARALLEL_MIN {
-            map.par_iter()
-                .map(|&s| per_surface_vertex[s as usize])
-                .collect()
-        } else {
-            map.iter()
-                .map(|&s| per_surface_vertex[s as usize])
-                .collect()
-        }
+        par_map(map.len(), |i| per_surface_vertex[map[i] as usize])
     }
 
     /// Faces incident to surface vertex `v`, each with the corner (0, 1, 2) that `v` is.
