@@ -1,6 +1,9 @@
 //! Frame time of N objects under XToonMaterial against the same scene under
 //! StandardMaterial, in one run on one renderer (lavapipe in CI).
 //!
+//! Both sides are textured alike: the XToonMaterial is the style's material dressed in
+//! the StandardMaterial (`with_standard_material`), as the plugin does for game assets.
+//!
 //! Both object sets exist throughout; the inactive one is hidden, so CPU
 //! bookkeeping is the same for both measurements. A frame is `App::update`
 //! plus waiting for the GPU. Besides criterion's report, the bench prints
@@ -69,6 +72,33 @@ fn tone_volume() -> Image {
     image
 }
 
+/// A 64×64 sRGB checker, linearly filtered: an albedo map like a game asset's.
+fn albedo() -> Image {
+    let side = 64u32;
+    let mut data = Vec::with_capacity((side * side * 4) as usize);
+    for y in 0..side {
+        for x in 0..side {
+            let bright = ((x / 8) + (y / 8)) % 2 == 0;
+            data.extend_from_slice(if bright {
+                &[230, 180, 120, 255]
+            } else {
+                &[120, 60, 30, 255]
+            });
+        }
+    }
+    Image::new(
+        Extent3d {
+            width: side,
+            height: side,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        data,
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::RENDER_WORLD,
+    )
+}
+
 fn build_scene(renderer: &mut HeadlessRenderer) {
     let target = renderer.add_render_target(WIDTH, HEIGHT);
     let world = renderer.world_mut();
@@ -82,12 +112,18 @@ fn build_scene(renderer: &mut HeadlessRenderer) {
             .unwrap_or_else(|_| sphere.mesh().uv(16, 8)),
     );
     let volume = world.resource_mut::<Assets<Image>>().add(tone_volume());
+    let texture = world.resource_mut::<Assets<Image>>().add(albedo());
+    let standard_material = StandardMaterial {
+        base_color: Color::srgb(0.8, 0.7, 0.6),
+        base_color_texture: Some(texture),
+        ..default()
+    };
     let xtoon = world
         .resource_mut::<Assets<XToonMaterial>>()
-        .add(XToonMaterial::new(volume));
+        .add(XToonMaterial::new(volume).with_standard_material(&standard_material));
     let standard = world
         .resource_mut::<Assets<StandardMaterial>>()
-        .add(StandardMaterial::from_color(Color::srgb(0.8, 0.7, 0.6)));
+        .add(standard_material);
     let objects = object_count();
     let side = (objects as f32).sqrt().ceil() as usize;
     for i in 0..objects {

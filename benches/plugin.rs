@@ -9,7 +9,8 @@
 //!   plugin's share including scheduling.
 //!
 //! Half the entities carry a style of their own, half inherit one from 10 styled parents,
-//! and all draw one analysed mesh, so every path the systems check is populated.
+//! and all draw one analysed mesh with one `StandardMaterial` of their own (which the
+//! styles dress, as they dress a glTF's), so every path the systems check is populated.
 
 use std::time::{Duration, Instant};
 
@@ -45,6 +46,8 @@ fn stop(mut timer: ResMut<SetTimer>) {
 fn build(with_plugin: bool) -> App {
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, AssetPlugin::default(), MeshPlugin))
+        // What PbrPlugin registers, so the styles dress each mesh's own material.
+        .init_asset::<StandardMaterial>()
         // Both apps alike, so that the marker systems measure a sequence.
         .edit_schedule(PostUpdate, |schedule| {
             schedule.set_executor(SingleThreadedExecutor::new());
@@ -63,8 +66,16 @@ fn build(with_plugin: bool) -> App {
     let sphere = shapes::uv_sphere(1.0, 32, 16);
     let mesh = triangle_mesh(&sphere.positions, &sphere.indices);
     let mesh = app.world_mut().resource_mut::<Assets<Mesh>>().add(mesh);
+    let own = MeshMaterial3d(
+        app.world_mut()
+            .resource_mut::<Assets<StandardMaterial>>()
+            .add(StandardMaterial::default()),
+    );
     for i in 0..ENTITIES / 2 {
-        let entity = app.world_mut().spawn(Mesh3d(mesh.clone())).id();
+        let entity = app
+            .world_mut()
+            .spawn((Mesh3d(mesh.clone()), own.clone()))
+            .id();
         if i % 2 == 0 {
             app.world_mut()
                 .entity_mut(entity)
@@ -79,8 +90,11 @@ fn build(with_plugin: bool) -> App {
         .map(|_| app.world_mut().spawn(CurvatureSilhouette::default()).id())
         .collect();
     for i in 0..ENTITIES / 2 {
-        app.world_mut()
-            .spawn((Mesh3d(mesh.clone()), ChildOf(parents[i % parents.len()])));
+        app.world_mut().spawn((
+            Mesh3d(mesh.clone()),
+            own.clone(),
+            ChildOf(parents[i % parents.len()]),
+        ));
     }
     if with_plugin {
         // Let the analysis finish and every change settle.

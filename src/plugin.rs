@@ -45,8 +45,9 @@ use crate::geometry::{CurvatureMethod, CurvatureNormalization, SaliencyMode, Sal
 use crate::gltf::has_xtoon_attributes;
 use crate::material::{XToonMaterial, XToonMaterialPlugin};
 use crate::style::{
-    DebugQuantity, DepthScale, StyleMaterials, StyleRegistry, TonePattern, ToneVolumeLibrary,
-    finish_tone_volumes, register_builtin_styles, sync_styles, tone_volumes_building,
+    AssetLookMaterials, DebugQuantity, DepthScale, StyleMaterials, StyleRegistry, TonePattern,
+    ToneVolumeLibrary, finish_tone_volumes, follow_standard_materials, register_builtin_styles,
+    sync_styles, tone_volumes_building,
 };
 use crate::volume::ToneVolumePlugin;
 
@@ -194,6 +195,7 @@ impl Plugin for XToonPlugin {
             .init_resource::<MeshAnalysisRegistry>()
             .init_resource::<AnalysisStats>()
             .init_resource::<StyleMaterials>()
+            .init_resource::<AssetLookMaterials>()
             .init_resource::<ToneVolumeLibrary>()
             .init_resource::<StyleRegistry>()
             .init_resource::<XToonScaleFactor>()
@@ -218,6 +220,9 @@ impl Plugin for XToonPlugin {
                 PostUpdate,
                 (
                     (
+                        follow_standard_materials
+                            .run_if(resource_exists::<Assets<StandardMaterial>>)
+                            .before(sync_styles),
                         sync_styles,
                         finish_tone_volumes.run_if(tone_volumes_building),
                     )

@@ -91,7 +91,7 @@ fn sun_at(hit: &Hit) -> Vec<bevy_xtoon::material::cpu_mirror::LightSample> {
 #[test]
 fn toon_floor_receives_the_toon_ball_shadow() {
     with_renderer("toon_floor_receives_the_toon_ball_shadow", |renderer| {
-        let (frame, predictions) = render_with(renderer, "toon_shadow", |_| {});
+        let (frame, predictions) = render_with(renderer, "toon_shadow", false, |_| {});
         let (shadowed, lit) = floor_regions(&predictions, 1);
         assert!(
             shadowed.len() > 40 && lit.len() > 200,
@@ -165,16 +165,24 @@ fn toon_ball_casts_a_shadow_on_a_standard_floor() {
     });
 }
 
-/// Renders the ball-and-floor scene with the given camera extras.
+/// Renders the ball-and-floor scene with the given camera extras; `tonemap` runs the
+/// camera's tonemapper in the toon materials ([`XToonMaterial::tonemap`]).
 fn render_with(
     renderer: &mut xtoon_dev::render_capture::HeadlessRenderer,
     name: &str,
+    tonemap: bool,
     configure: impl FnOnce(&mut EntityWorldMut),
 ) -> (CapturedFrame, Vec<Option<Prediction>>) {
     let world = renderer.world_mut();
     let tones = four_bands();
-    let ball_material = toon(world, &tones);
-    let floor_material = toon(world, &tones);
+    let ball_material = XToonMaterial {
+        tonemap,
+        ..toon(world, &tones)
+    };
+    let floor_material = XToonMaterial {
+        tonemap,
+        ..toon(world, &tones)
+    };
     let objects = [
         Object::new(Shape::Sphere(ball()), &ball_material, &tones),
         Object::new(Shape::Plane(floor()), &floor_material, &tones),
@@ -196,7 +204,7 @@ fn msaa_hdr_tonemapping_and_prepasses_keep_the_tones() {
     with_renderer(
         "msaa_hdr_tonemapping_and_prepasses_keep_the_tones",
         |renderer| {
-            let (hdr, predictions) = render_with(renderer, "hdr_msaa_prepass", |camera| {
+            let (hdr, predictions) = render_with(renderer, "hdr_msaa_prepass", true, |camera| {
                 camera.insert((
                     Hdr,
                     Msaa::Sample4,
@@ -214,9 +222,32 @@ fn msaa_hdr_tonemapping_and_prepasses_keep_the_tones() {
             {
                 renderer.world_mut().despawn(entity);
             }
-            let (ldr, _) = render_with(renderer, "ldr_msaa_in_shader_tonemapping", |camera| {
-                camera.insert((Msaa::Sample4, Tonemapping::TonyMcMapface, DepthPrepass));
+            let despawn_scene = |renderer: &mut xtoon_dev::render_capture::HeadlessRenderer| {
+                for entity in renderer
+                    .world_mut()
+                    .query_filtered::<Entity, Or<(With<Mesh3d>, With<Camera>, With<DirectionalLight>)>>()
+                    .iter(renderer.world_mut())
+                    .collect::<Vec<_>>()
+                {
+                    renderer.world_mut().despawn(entity);
+                }
+            };
+            let (ldr, _) =
+                render_with(renderer, "ldr_msaa_in_shader_tonemapping", true, |camera| {
+                    camera.insert((Msaa::Sample4, Tonemapping::TonyMcMapface, DepthPrepass));
+                });
+            despawn_scene(renderer);
+            // The default: under a tonemapping LDR camera the painted tones come out as
+            // painted, exactly what the mirror predicts without tonemapping.
+            let (painted, _) = render_with(renderer, "ldr_default_painted", false, |camera| {
+                camera.insert(Tonemapping::TonyMcMapface);
             });
+            assert_matches(
+                "default camera, tonemap off",
+                compare(&painted, &predictions, None, 0.3, 3, false),
+                500,
+                0.97,
+            );
 
             for (name, frame) in [("hdr", &hdr), ("ldr", &ldr)] {
                 // Tonemapping changes the colours but keeps the four bands apart,

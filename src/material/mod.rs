@@ -20,12 +20,12 @@ pub mod cpu_mirror;
 
 use bevy::{
     asset::{embedded_asset, io::embedded::EmbeddedAssetRegistry},
-    math::{Vec2, Vec3, Vec4},
-    mesh::{MeshVertexAttribute, MeshVertexBufferLayoutRef},
+    math::{Affine2, Mat3, Vec2, Vec3, Vec4},
+    mesh::{MeshVertexAttribute, MeshVertexBufferLayoutRef, UvChannel},
     pbr::{MaterialPipeline, MaterialPipelineKey, MaterialPlugin, MeshPipelineKey},
     prelude::*,
     render::render_resource::{
-        AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
+        AsBindGroup, Face, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
     },
     shader::{ShaderDefVal, ShaderRef, load_shader_library},
 };
@@ -62,6 +62,22 @@ mod flags {
     pub const ALPHA_ADD: u32 = 2;
     pub const FORCE_OPAQUE_ALPHA: u32 = 4;
     pub const NO_HEADLIGHT: u32 = 8;
+    pub const EMISSIVE_TEXTURE: u32 = 16;
+    pub const NORMAL_MAP: u32 = 32;
+    pub const FLIP_NORMAL_MAP_Y: u32 = 64;
+    pub const OCCLUSION_TEXTURE: u32 = 128;
+    pub const UNLIT: u32 = 256;
+    pub const FOG: u32 = 512;
+    pub const SCENE_AMBIENT: u32 = 1024;
+    pub const TONEMAP: u32 = 2048;
+}
+
+/// Bits of `uv_channels`: which textures read `UV_1`; mirror `TEXTURE_*` in `xtoon.wgsl`.
+mod uv_bits {
+    pub const BASE_COLOR: u32 = 0;
+    pub const EMISSIVE: u32 = 1;
+    pub const NORMAL_MAP: u32 = 2;
+    pub const OCCLUSION: u32 = 3;
 }
 
 /// What feeds the volume's x axis.
@@ -223,13 +239,58 @@ pub struct XToonMaterial {
     #[texture(1, dimension = "3d")]
     #[sampler(2)]
     pub tone_volume: Handle<Image>,
-    /// Multiplied into the looked-up tone.
+    /// Multiplied into the looked-up tone, with the texture and the vertex colours: the
+    /// asset's albedo. A style's own `base_color` is multiplied in as a tint
+    /// ([`XToonMaterial::with_standard_material`]).
     pub base_color: Color,
-    /// Multiplied in as well, read with the mesh's first UV set (ignored for
-    /// meshes without UVs).
+    /// Multiplied in as well (ignored for meshes without UVs).
     #[texture(3)]
     #[sampler(4)]
     pub base_color_texture: Option<Handle<Image>>,
+    /// UV set of [`XToonMaterial::base_color_texture`].
+    pub base_color_channel: UvChannel,
+    /// Applied to the UVs of every texture, as `StandardMaterial::uv_transform`.
+    pub uv_transform: Affine2,
+    /// Added after the tone look-up, so it shows on the unlit side too (linear RGB; alpha
+    /// is StandardMaterial's `emissive_exposure_weight`).
+    pub emissive: LinearRgba,
+    /// Multiplies [`XToonMaterial::emissive`].
+    #[texture(5)]
+    #[sampler(6)]
+    pub emissive_texture: Option<Handle<Image>>,
+    /// UV set of [`XToonMaterial::emissive_texture`].
+    pub emissive_channel: UvChannel,
+    /// Tangent-space normal map perturbing the normal behind n·l, n·v and the reflection:
+    /// with the mesh's tangents (mikktspace, as StandardMaterial) or, without them, a
+    /// frame from screen-space derivatives.
+    #[texture(7)]
+    #[sampler(8)]
+    pub normal_map_texture: Option<Handle<Image>>,
+    /// UV set of [`XToonMaterial::normal_map_texture`].
+    pub normal_map_channel: UvChannel,
+    /// Flips the normal map's green channel (maps authored for DirectX).
+    pub flip_normal_map_y: bool,
+    /// Ambient occlusion in the red channel, darkening n·l and the scene's ambient light.
+    #[texture(9)]
+    #[sampler(10)]
+    pub occlusion_texture: Option<Handle<Image>>,
+    /// UV set of [`XToonMaterial::occlusion_texture`].
+    pub occlusion_channel: UvChannel,
+    /// Faces not drawn; `None` draws both (back faces are lit as seen from the viewer).
+    pub cull_mode: Option<Face>,
+    /// Skips lighting and the tone volume: the asset's colour plus emissive, as an unlit
+    /// StandardMaterial.
+    pub unlit: bool,
+    /// Whether the camera's `DistanceFog` fogs the material.
+    pub fog_enabled: bool,
+    /// Adds the scene's ambient light (the camera's `AmbientLight`, else
+    /// `GlobalAmbientLight`) as StandardMaterial does: `base × colour × brightness ×
+    /// exposure`. Off keeps the painted tones exact.
+    pub scene_ambient: bool,
+    /// Runs the camera's tonemapper on the result (off by default: the tone volume holds
+    /// finished colours, which tonemapping would grey). Applies to LDR cameras, which
+    /// tonemap in the shader; HDR cameras tonemap after it, see `docs/material.md`.
+    pub tonemap: bool,
     /// How alpha is used; out-focusing needs [`AlphaMode::Blend`].
     pub alpha_mode: AlphaMode,
     /// With [`AlphaMode::Blend`], still write depth (on by default). Out-focusing fades
@@ -261,8 +322,8 @@ pub struct XToonMaterial {
     pub screen_tile_px: f32,
     /// How several lights are combined.
     pub light_combine: LightCombine,
-    /// Floor under n·l: `ambient + (1 - ambient) · n·l`. Bevy's `AmbientLight`
-    /// is not used, since the volume's low-x end already is the unlit tone.
+    /// Artistic floor under n·l: `ambient + (1 - ambient) · n·l`, applied before the
+    /// look-up (the scene's `AmbientLight` is [`XToonMaterial::scene_ambient`]).
     pub ambient: f32,
     /// When no light reaches a fragment's cluster (no directional light and
     /// no point or spot light in range), light it from the camera. Off gives
@@ -277,6 +338,21 @@ impl XToonMaterial {
             tone_volume,
             base_color: Color::WHITE,
             base_color_texture: None,
+            base_color_channel: UvChannel::Uv0,
+            uv_transform: Affine2::IDENTITY,
+            emissive: LinearRgba::BLACK,
+            emissive_texture: None,
+            emissive_channel: UvChannel::Uv0,
+            normal_map_texture: None,
+            normal_map_channel: UvChannel::Uv0,
+            flip_normal_map_y: false,
+            occlusion_texture: None,
+            occlusion_channel: UvChannel::Uv0,
+            cull_mode: Some(Face::Back),
+            unlit: false,
+            fog_enabled: true,
+            scene_ambient: true,
+            tonemap: false,
             alpha_mode: AlphaMode::Opaque,
             blend_depth_write: true,
             x_axis: XAxis::NDotL,
@@ -308,12 +384,15 @@ impl XToonMaterial {
     }
 
     /// Screen tone: screen x | screen y | tone level (eq. 6), tiles of `tile_px` pixels.
+    /// Printed tones ignore the scene's ambient light (`scene_ambient: false`), which
+    /// would grey the ink.
     pub fn screen_tone(tone_volume: Handle<Image>, tile_px: f32) -> Self {
         XToonMaterial {
             x_axis: XAxis::ScreenX,
             y_axis: YAxis::ScreenY,
             z_axis: ZAxis::ToneLevel,
             screen_tile_px: tile_px,
+            scene_ambient: false,
             ..XToonMaterial::new(tone_volume)
         }
     }
@@ -339,6 +418,44 @@ impl XToonMaterial {
     pub fn uniform(&self) -> XToonMaterialUniform {
         XToonMaterialUniform::from(self)
     }
+
+    /// This material dressed in an asset's `StandardMaterial`: its colours, textures,
+    /// normal map, occlusion, emissive, culling, unlit and fog, with this material's
+    /// `base_color` multiplied in as a tint (white keeps the asset's own colours). The
+    /// tone volume, axes and lighting stay this material's.
+    ///
+    /// Alpha: an opaque style takes the asset's alpha mode (masks and glass keep working);
+    /// a style that blends ([`XToonMaterial::out_focusing`]) keeps its own, since it
+    /// needs blending to draw at all.
+    pub fn with_standard_material(&self, source: &StandardMaterial) -> XToonMaterial {
+        let tint = self.base_color.to_linear();
+        let asset = source.base_color.to_linear();
+        XToonMaterial {
+            base_color: Color::LinearRgba(LinearRgba::from_vec4(tint.to_vec4() * asset.to_vec4())),
+            base_color_texture: source
+                .base_color_texture
+                .clone()
+                .or_else(|| self.base_color_texture.clone()),
+            base_color_channel: source.base_color_channel.clone(),
+            uv_transform: source.uv_transform,
+            emissive: source.emissive.with_alpha(source.emissive_exposure_weight),
+            emissive_texture: source.emissive_texture.clone(),
+            emissive_channel: source.emissive_channel.clone(),
+            normal_map_texture: source.normal_map_texture.clone(),
+            normal_map_channel: source.normal_map_channel.clone(),
+            flip_normal_map_y: source.flip_normal_map_y,
+            occlusion_texture: source.occlusion_texture.clone(),
+            occlusion_channel: source.occlusion_channel.clone(),
+            cull_mode: source.cull_mode,
+            unlit: source.unlit,
+            fog_enabled: source.fog_enabled,
+            alpha_mode: match self.alpha_mode {
+                AlphaMode::Opaque => source.alpha_mode,
+                own => own,
+            },
+            ..self.clone()
+        }
+    }
 }
 
 /// The part of an [`XToonMaterial`] that selects a pipeline variant.
@@ -347,12 +464,15 @@ impl XToonMaterial {
 pub struct XToonMaterialKey {
     /// [`XToonMaterial::blend_depth_write`].
     pub blend_depth_write: bool,
+    /// [`XToonMaterial::cull_mode`].
+    pub cull_mode: Option<Face>,
 }
 
 impl From<&XToonMaterial> for XToonMaterialKey {
     fn from(material: &XToonMaterial) -> Self {
         XToonMaterialKey {
             blend_depth_write: material.blend_depth_write,
+            cull_mode: material.cull_mode,
         }
     }
 }
@@ -467,6 +587,10 @@ impl ZAxis {
 pub struct XToonMaterialUniform {
     /// Linear base colour.
     pub base_color: Vec4,
+    /// Linear emissive colour; alpha is the exposure weight.
+    pub emissive: Vec4,
+    /// [`XToonMaterial::uv_transform`].
+    pub uv_transform: Mat3,
     /// x axis.
     pub x_axis: AxisUniform,
     /// y axis.
@@ -489,6 +613,8 @@ pub struct XToonMaterialUniform {
     pub light_combine: u32,
     /// Flag bits.
     pub flags: u32,
+    /// Bit per texture (base colour, emissive, normal map, occlusion): reads `UV_1`.
+    pub uv_channels: u32,
 }
 
 impl From<&XToonMaterial> for XToonMaterialUniform {
@@ -506,12 +632,42 @@ impl From<&XToonMaterial> for XToonMaterialUniform {
         if !material.headlight {
             bits |= flags::NO_HEADLIGHT;
         }
+        for (set, bit) in [
+            (material.emissive_texture.is_some(), flags::EMISSIVE_TEXTURE),
+            (material.normal_map_texture.is_some(), flags::NORMAL_MAP),
+            (material.flip_normal_map_y, flags::FLIP_NORMAL_MAP_Y),
+            (
+                material.occlusion_texture.is_some(),
+                flags::OCCLUSION_TEXTURE,
+            ),
+            (material.unlit, flags::UNLIT),
+            (material.fog_enabled, flags::FOG),
+            (material.scene_ambient, flags::SCENE_AMBIENT),
+            (material.tonemap, flags::TONEMAP),
+        ] {
+            if set {
+                bits |= bit;
+            }
+        }
+        let mut uv_channels = 0;
+        for (channel, bit) in [
+            (&material.base_color_channel, uv_bits::BASE_COLOR),
+            (&material.emissive_channel, uv_bits::EMISSIVE),
+            (&material.normal_map_channel, uv_bits::NORMAL_MAP),
+            (&material.occlusion_channel, uv_bits::OCCLUSION),
+        ] {
+            if *channel == UvChannel::Uv1 {
+                uv_channels |= 1 << bit;
+            }
+        }
         let alpha_cutoff = match material.alpha_mode {
             AlphaMode::Mask(cutoff) => cutoff,
             _ => 0.0,
         };
         XToonMaterialUniform {
             base_color: material.base_color.to_linear().to_vec4(),
+            emissive: material.emissive.to_vec4(),
+            uv_transform: Mat3::from(material.uv_transform),
             x_axis: material.x_axis.uniform(material.x_remap),
             y_axis: material.y_axis.uniform(material.y_remap),
             z_axis: material.z_axis.uniform(material.z_remap),
@@ -526,6 +682,7 @@ impl From<&XToonMaterial> for XToonMaterialUniform {
                 LightCombine::Sum => codes::LIGHT_COMBINE_SUM,
             },
             flags: bits,
+            uv_channels,
         }
     }
 }
@@ -561,6 +718,14 @@ impl Material for XToonMaterial {
         layout: &MeshVertexBufferLayoutRef,
         key: MaterialPipelineKey<Self>,
     ) -> Result<(), SpecializedMeshPipelineError> {
+        // Every pass culls alike (prepass and shadows too), mirrored views the other way,
+        // as StandardMaterial does.
+        let invert = key.mesh_key.contains(MeshPipelineKey::INVERT_CULLING);
+        descriptor.primitive.cull_mode = match (key.bind_group_data.cull_mode, invert) {
+            (Some(Face::Front), false) | (Some(Face::Back), true) => Some(Face::Front),
+            (Some(Face::Back), false) | (Some(Face::Front), true) => Some(Face::Back),
+            (None, _) => None,
+        };
         if is_prepass(descriptor) {
             return Ok(());
         }
@@ -724,6 +889,18 @@ mod tests {
             ("FLAG_ALPHA_ADD", flags::ALPHA_ADD),
             ("FLAG_FORCE_OPAQUE_ALPHA", flags::FORCE_OPAQUE_ALPHA),
             ("FLAG_NO_HEADLIGHT", flags::NO_HEADLIGHT),
+            ("FLAG_EMISSIVE_TEXTURE", flags::EMISSIVE_TEXTURE),
+            ("FLAG_NORMAL_MAP", flags::NORMAL_MAP),
+            ("FLAG_FLIP_NORMAL_MAP_Y", flags::FLIP_NORMAL_MAP_Y),
+            ("FLAG_OCCLUSION_TEXTURE", flags::OCCLUSION_TEXTURE),
+            ("FLAG_UNLIT", flags::UNLIT),
+            ("FLAG_FOG", flags::FOG),
+            ("FLAG_SCENE_AMBIENT", flags::SCENE_AMBIENT),
+            ("FLAG_TONEMAP", flags::TONEMAP),
+            ("TEXTURE_BASE_COLOR", uv_bits::BASE_COLOR),
+            ("TEXTURE_EMISSIVE", uv_bits::EMISSIVE),
+            ("TEXTURE_NORMAL_MAP", uv_bits::NORMAL_MAP),
+            ("TEXTURE_OCCLUSION", uv_bits::OCCLUSION),
         ];
         for (name, value) in flag_lines {
             let line = format!("const {name}: u32 = {value}u;");

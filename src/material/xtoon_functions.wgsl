@@ -161,6 +161,33 @@ fn resolve_lighting(acc: LightAccumulator, combine: u32) -> vec2<f32> {
     return clamp(vec2<f32>(acc.lit_max, acc.highlight_max) / acc.strongest, vec2<f32>(0.0), vec2<f32>(1.0));
 }
 
+// A light's colour with its brightest channel scaled to 1: the hue and saturation
+// it tints with, its intensity being already in the folded n·l.
+fn light_chroma(rgb: vec3<f32>) -> vec3<f32> {
+    let peak = max(max(rgb.r, rgb.g), rgb.b);
+    if peak <= 0.0 {
+        return vec3<f32>(1.0);
+    }
+    return rgb / peak;
+}
+
+// Adds one light to the running tint: rgb sums chroma, w sums the weights. Each light
+// counts by its unshadowed-or-shadowed luminance times a half-Lambert wrap, so the tint
+// follows the light that dominates a fragment yet changes smoothly across the
+// terminator (the dark band is tinted by the light it faces away from, not left white).
+fn accumulate_tint(tint: vec4<f32>, weight: f32, color: vec3<f32>, n_dot_l: f32, shadow: f32) -> vec4<f32> {
+    let w = max(weight, 0.0) * shadow * (0.5 + 0.5 * clamp(n_dot_l, -1.0, 1.0));
+    return tint + vec4<f32>(light_chroma(color) * w, w);
+}
+
+// The folded light colour: white where no light reaches.
+fn resolve_tint(tint: vec4<f32>) -> vec3<f32> {
+    if tint.w <= 0.0 {
+        return vec3<f32>(1.0);
+    }
+    return tint.rgb / tint.w;
+}
+
 // Lifts n·l by the ambient floor: ambient + (1 - ambient) · n·l.
 fn apply_ambient(n_dot_l: f32, ambient: f32) -> f32 {
     let a = clamp(ambient, 0.0, 1.0);

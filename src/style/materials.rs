@@ -1,5 +1,6 @@
 //! Style materials shared by equal styles: [`MaterialKey`] and the [`StyleMaterials`]
-//! cache.
+//! cache; and [`AssetLookMaterials`], a style's material dressed in each mesh's own
+//! `StandardMaterial`.
 
 use bevy::platform::collections::HashMap;
 use bevy::prelude::*;
@@ -17,8 +18,8 @@ pub struct MaterialKey {
     uniform: Vec<u8>,
     pipeline: XToonMaterialKey,
     alpha_mode: (u8, u32),
-    tone_volume: AssetId<Image>,
-    base_color_texture: Option<AssetId<Image>>,
+    /// Tone volume, then base colour, emissive, normal map and occlusion textures.
+    textures: [Option<AssetId<Image>>; 5],
 }
 
 impl MaterialKey {
@@ -42,8 +43,13 @@ impl MaterialKey {
             uniform: uniform.into_inner(),
             pipeline: XToonMaterialKey::from(material),
             alpha_mode,
-            tone_volume: material.tone_volume.id(),
-            base_color_texture: material.base_color_texture.as_ref().map(Handle::id),
+            textures: [
+                Some(material.tone_volume.id()),
+                material.base_color_texture.as_ref().map(Handle::id),
+                material.emissive_texture.as_ref().map(Handle::id),
+                material.normal_map_texture.as_ref().map(Handle::id),
+                material.occlusion_texture.as_ref().map(Handle::id),
+            ],
         }
     }
 }
@@ -91,6 +97,80 @@ impl StyleMaterials {
         if let Some(key) = self.by_id.remove(&id) {
             self.by_key.remove(&key);
         }
+    }
+}
+
+/// A style's material dressed in a mesh's own `StandardMaterial`
+/// ([`XToonMaterial::with_standard_material`]), one per (style material, source material)
+/// pair: 1,000 entities of one glTF share one material. Follows its source when that
+/// changes at run time. Holds no strong handles, like [`StyleMaterials`].
+#[derive(Resource, Default)]
+pub struct AssetLookMaterials {
+    by_pair: HashMap<(AssetId<XToonMaterial>, AssetId<StandardMaterial>), AssetId<XToonMaterial>>,
+}
+
+impl AssetLookMaterials {
+    /// The material for `style` on a mesh whose own material is `source`. A source not
+    /// loaded yet dresses it in `StandardMaterial::default()` until it is
+    /// ([`AssetLookMaterials::refresh`]).
+    pub fn get_or_add(
+        &mut self,
+        style: &Handle<XToonMaterial>,
+        source: &Handle<StandardMaterial>,
+        materials: &mut Assets<XToonMaterial>,
+        standard: &Assets<StandardMaterial>,
+    ) -> Handle<XToonMaterial> {
+        let pair = (style.id(), source.id());
+        if let Some(id) = self.by_pair.get(&pair)
+            && let Some(handle) = materials.get_strong_handle(*id)
+        {
+            return handle;
+        }
+        let Some(style_material) = materials.get(style) else {
+            return style.clone();
+        };
+        let fallback = StandardMaterial::default();
+        let dressed =
+            style_material.with_standard_material(standard.get(source).unwrap_or(&fallback));
+        let handle = materials.add(dressed);
+        self.by_pair.insert(pair, handle.id());
+        handle
+    }
+
+    /// Dresses again every material made from `source`, which was loaded or changed.
+    pub fn refresh(
+        &self,
+        source: AssetId<StandardMaterial>,
+        materials: &mut Assets<XToonMaterial>,
+        standard: &Assets<StandardMaterial>,
+    ) {
+        let Some(source_material) = standard.get(source) else {
+            return;
+        };
+        for ((style, _), dressed) in self.by_pair.iter().filter(|((_, s), _)| *s == source) {
+            let Some(style_material) = materials.get(*style) else {
+                continue;
+            };
+            let updated = style_material.with_standard_material(source_material);
+            if let Some(mut target) = materials.get_mut(*dressed) {
+                *target = updated;
+            }
+        }
+    }
+
+    /// Number of dressed materials currently cached.
+    pub fn len(&self) -> usize {
+        self.by_pair.len()
+    }
+
+    /// Whether none is cached.
+    pub fn is_empty(&self) -> bool {
+        self.by_pair.is_empty()
+    }
+
+    pub(super) fn forget(&mut self, id: AssetId<XToonMaterial>) {
+        self.by_pair
+            .retain(|(style, _), dressed| *dressed != id && *style != id);
     }
 }
 

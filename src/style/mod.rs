@@ -100,10 +100,10 @@ pub use components::{
     PlainToon, SaliencyHighlight, ScreenTone, TonePattern, XToonBacklight, XToonDepth,
     XToonHighlight,
 };
-pub use materials::{MaterialKey, StyleMaterials};
+pub use materials::{AssetLookMaterials, MaterialKey, StyleMaterials};
 pub(crate) use registry::register_builtin_styles;
 pub use registry::{StylePreset, StyleRegistry, StyleSources, XToonStyleAppExt};
-pub(crate) use resolve::sync_styles;
+pub(crate) use resolve::{follow_standard_materials, sync_styles};
 pub use volumes::{ToneVolumeLibrary, VolumeSource, spectrum};
 pub(crate) use volumes::{finish_tone_volumes, tone_volumes_building};
 

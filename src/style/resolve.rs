@@ -5,7 +5,9 @@ use bevy::ecs::entity::{EntityHashMap, EntityHashSet};
 use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 
-use super::{AppliedStyle, StashedStandardMaterial, StyleMaterials, StyleSources};
+use super::{
+    AppliedStyle, AssetLookMaterials, StashedStandardMaterial, StyleMaterials, StyleSources,
+};
 use crate::analysis::{GeometryNeeds, MeshAnalysisRegistry};
 use crate::material::XToonMaterial;
 
@@ -32,20 +34,46 @@ impl StyleRemovals<'_, '_> {
     }
 }
 
-/// The analysis registry and the material cache, which the style system keeps current.
+/// The analysis registry and the material caches, which the style system keeps current.
 #[derive(SystemParam)]
 pub(crate) struct StyleAssets<'w, 's> {
     registry: ResMut<'w, MeshAnalysisRegistry>,
     cache: ResMut<'w, StyleMaterials>,
+    dressed: ResMut<'w, AssetLookMaterials>,
+    materials: ResMut<'w, Assets<XToonMaterial>>,
+    /// Absent in apps without `PbrPlugin`, where meshes have no material of their own.
+    standard: Option<Res<'w, Assets<StandardMaterial>>>,
     material_events: MessageReader<'w, 's, AssetEvent<XToonMaterial>>,
 }
 
+/// Re-dresses the styled materials of every `StandardMaterial` that was loaded or changed,
+/// so a styled mesh follows its own material. Runs only where `StandardMaterial` exists.
+pub(crate) fn follow_standard_materials(
+    mut events: MessageReader<AssetEvent<StandardMaterial>>,
+    dressed: Res<AssetLookMaterials>,
+    mut materials: ResMut<Assets<XToonMaterial>>,
+    standard: Res<Assets<StandardMaterial>>,
+) {
+    for event in events.read() {
+        if let AssetEvent::Added { id }
+        | AssetEvent::Modified { id }
+        | AssetEvent::LoadedWithDependencies { id } = event
+        {
+            dressed.refresh(*id, &mut materials, &standard);
+        }
+    }
+}
+
 /// Mesh entities whose style may resolve differently: new meshes, moved entities, and
-/// styled entities whose mesh changed (an unstyled entity's mesh does not matter).
+/// styled entities whose mesh or own material changed (an unstyled entity's do not
+/// matter).
 type MeshOrParentChanged = Or<(
     Added<Mesh3d>,
     Changed<ChildOf>,
-    (Changed<Mesh3d>, With<AppliedStyle>),
+    (
+        Or<(Changed<Mesh3d>, Changed<MeshMaterial3d<StandardMaterial>>)>,
+        With<AppliedStyle>,
+    ),
 )>;
 
 type MeshEntityItem = (
@@ -76,6 +104,7 @@ pub(crate) fn sync_styles(
     for event in assets.material_events.read() {
         if let AssetEvent::Removed { id } | AssetEvent::Unused { id } = event {
             assets.cache.forget(*id);
+            assets.dressed.forget(*id);
         }
     }
 
@@ -132,7 +161,18 @@ pub(crate) fn sync_styles(
         };
         let mut entity = commands.entity(target);
         match style {
-            Some((source, handle, needs, name)) => {
+            Some((source, style_material, needs, name)) => {
+                // The style tints the mesh's own material rather than replacing it.
+                let own = standard.map(|m| &m.0).or(stash.map(|s| &s.0));
+                let handle = match (own, assets.standard.as_deref()) {
+                    (Some(own), Some(standard)) => assets.dressed.get_or_add(
+                        &style_material,
+                        own,
+                        &mut assets.materials,
+                        standard,
+                    ),
+                    _ => style_material,
+                };
                 let applied_now = AppliedStyle {
                     source,
                     style: name,

@@ -1,9 +1,10 @@
 //! Shared harness for the headless render tests.
 //!
 //! One render thread per test binary owns a [`HeadlessRenderer`]; tests send
-//! it closures through [`with_renderer`], so Bevy and its pipelines are set
-//! up once and tests do not fight over the (software) GPU. Entities a test
-//! spawns are despawned afterwards.
+//! it closures through [`with_renderer`] (the material alone) or
+//! [`with_styled_renderer`] (the whole plugin: styles, analysis), so Bevy and
+//! its pipelines are set up once and tests do not fight over the (software)
+//! GPU. Entities a test spawns are despawned afterwards.
 //!
 //! Analytic scenes ([`View`], [`Sphere`], [`Plane`]) let a test predict each
 //! pixel with `bevy_xtoon::material::cpu_mirror` and compare.
@@ -32,24 +33,43 @@ use bevy::{
         view::Msaa,
     },
 };
+use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::material::{
     XToonMaterial, XToonMaterialUniform,
     cpu_mirror::{self, Fragment, LightSample},
 };
-use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer, gpu_required};
+use xtoon_dev::render_capture::{CaptureError, CapturedFrame, HeadlessRenderer, gpu_required};
 
 type Job = Box<dyn FnOnce(&mut HeadlessRenderer) + Send>;
+type Worker = Result<Mutex<mpsc::Sender<Job>>, String>;
 
-static WORKER: OnceLock<Result<Mutex<mpsc::Sender<Job>>, String>> = OnceLock::new();
+static WORKER: OnceLock<Worker> = OnceLock::new();
+/// The renderer with [`XToonPlugin`], for tests of styles on animated or analysed meshes.
+static STYLED_WORKER: OnceLock<Worker> = OnceLock::new();
 
-fn worker() -> &'static Result<Mutex<mpsc::Sender<Job>>, String> {
-    WORKER.get_or_init(|| {
+fn worker() -> &'static Worker {
+    start_worker(&WORKER, HeadlessRenderer::new)
+}
+
+fn styled_worker() -> &'static Worker {
+    start_worker(&STYLED_WORKER, || {
+        HeadlessRenderer::with_setup(|app| {
+            app.add_plugins(XToonPlugin::default());
+        })
+    })
+}
+
+fn start_worker(
+    cell: &'static OnceLock<Worker>,
+    build: fn() -> Result<HeadlessRenderer, CaptureError>,
+) -> &'static Worker {
+    cell.get_or_init(|| {
         let (ready_sender, ready) = mpsc::channel::<Result<String, String>>();
         let (jobs, job_queue) = mpsc::channel::<Job>();
         let spawned = std::thread::Builder::new()
             .name("xtoon-render".to_owned())
             .stack_size(64 << 20)
-            .spawn(move || match HeadlessRenderer::new() {
+            .spawn(move || match build() {
                 Ok(mut renderer) => {
                     let _ = ready_sender.send(Ok(renderer.adapter_name()));
                     for job in job_queue {
@@ -81,7 +101,24 @@ pub fn with_renderer<T: Send + 'static>(
     test: &str,
     body: impl FnOnce(&mut HeadlessRenderer) -> T + Send + 'static,
 ) -> Option<T> {
-    let sender = match worker() {
+    run_on(worker(), test, body)
+}
+
+/// [`with_renderer`] on a renderer that also has [`XToonPlugin`] (styles,
+/// analysis, tone-volume presets).
+pub fn with_styled_renderer<T: Send + 'static>(
+    test: &str,
+    body: impl FnOnce(&mut HeadlessRenderer) -> T + Send + 'static,
+) -> Option<T> {
+    run_on(styled_worker(), test, body)
+}
+
+fn run_on<T: Send + 'static>(
+    worker: &'static Worker,
+    test: &str,
+    body: impl FnOnce(&mut HeadlessRenderer) -> T + Send + 'static,
+) -> Option<T> {
+    let sender = match worker {
         Ok(sender) => sender,
         Err(reason) => {
             assert!(
@@ -294,6 +331,37 @@ impl View {
         }
     }
 
+    /// Where `point` lands on the image, in pixels from the top-left corner
+    /// (pixel (`x`, `y`) covers `[x, x + 1) × [y, y + 1)`): the inverse of
+    /// [`View::ray`]. `None` behind a perspective camera.
+    pub fn project(&self, point: Vec3) -> Option<Vec2> {
+        let transform = self.transform();
+        let aspect = self.width as f32 / self.height as f32;
+        let offset = point - self.position;
+        let along = |axis: Dir3| offset.dot(axis.as_vec3());
+        let (right, up, depth) = (
+            along(transform.right()),
+            along(transform.up()),
+            along(transform.forward()),
+        );
+        let ndc = match self.lens {
+            Lens::Perspective { fov_y } => {
+                if depth <= 0.0 {
+                    return None;
+                }
+                let half = (fov_y * 0.5).tan();
+                Vec2::new(right / (depth * half * aspect), up / (depth * half))
+            }
+            Lens::Orthographic { height } => {
+                Vec2::new(right / (height * 0.5 * aspect), up / (height * 0.5))
+            }
+        };
+        Some(Vec2::new(
+            (ndc.x + 1.0) * 0.5 * self.width as f32,
+            (1.0 - ndc.y) * 0.5 * self.height as f32,
+        ))
+    }
+
     /// Unit vector from `point` to the viewer.
     pub fn direction_to_viewer(&self, point: Vec3) -> Vec3 {
         match self.lens {
@@ -306,8 +374,8 @@ impl View {
         (point - self.position).dot(self.forward())
     }
 
-    /// Spawns the camera: no MSAA, no tonemapping, transparent clear, so
-    /// pixels hold exactly what the material wrote.
+    /// Spawns the camera: no MSAA, no tonemapping, no ambient light, transparent
+    /// clear, so pixels hold exactly the tone the material looked up.
     pub fn spawn(&self, world: &mut World, target: &Handle<Image>) -> Entity {
         world
             .spawn((
@@ -321,6 +389,10 @@ impl View {
                 self.transform(),
                 Msaa::Off,
                 Tonemapping::None,
+                AmbientLight {
+                    brightness: 0.0,
+                    ..default()
+                },
             ))
             .id()
     }

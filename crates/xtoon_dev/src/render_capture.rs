@@ -232,7 +232,8 @@ impl HeadlessRenderer {
     }
 
     /// Spawns a camera at `eye` looking at the origin that renders into `target` exactly as
-    /// the shader computes it: transparent clear colour, no MSAA, no tonemapping.
+    /// the shader computes it: transparent clear colour, no MSAA, no tonemapping, no
+    /// ambient light.
     pub fn spawn_plain_camera(&mut self, target: &Handle<Image>, eye: Vec3) -> Entity {
         self.world_mut()
             .spawn((
@@ -245,6 +246,10 @@ impl HeadlessRenderer {
                 Transform::from_translation(eye).looking_at(Vec3::ZERO, Vec3::Y),
                 Msaa::Off,
                 Tonemapping::None,
+                AmbientLight {
+                    brightness: 0.0,
+                    ..default()
+                },
             ))
             .id()
     }

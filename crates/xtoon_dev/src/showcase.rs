@@ -257,6 +257,16 @@ pub enum StillError {
 /// How long a still waits for analysis before giving up.
 const ANALYSIS_TIMEOUT: Duration = Duration::from_secs(600);
 
+/// No ambient light on the examples' cameras, so the tone volumes show as painted (a
+/// default Bevy scene's `GlobalAmbientLight` lifts the dark tones a little; see
+/// docs/material.md, "Ambient").
+pub fn painted_tones() -> AmbientLight {
+    AmbientLight {
+        brightness: 0.0,
+        ..default()
+    }
+}
+
 /// Renders one frame offscreen at `size` after `setup` has built the scene and every mesh's
 /// analysis has finished, and saves it as PNG.
 ///
@@ -274,9 +284,9 @@ pub fn render_still(
     })?;
     let target = renderer.add_render_target(size.x, size.y);
     renderer.world_mut().spawn((
+        // A default camera (tonemapping on, which XToonMaterial skips), as a user's.
         Camera3d::default(),
-        // Tone volumes hold the final colours; the default tonemapper greys the lit white.
-        bevy::core_pipeline::tonemapping::Tonemapping::None,
+        painted_tones(),
         Msaa::Sample4,
         HeadlessRenderer::target(&target),
         OrbitCamera::from_start(camera).transform(),
@@ -416,7 +426,7 @@ fn run_window(title: &str, help: &str, camera: CameraStart, setup: impl FnOnce(&
         let orbit = OrbitCamera::from_start(camera);
         commands.spawn((
             Camera3d::default(),
-            bevy::core_pipeline::tonemapping::Tonemapping::None,
+            painted_tones(),
             orbit,
             orbit.transform(),
         ));
