@@ -7,20 +7,40 @@
 //!
 //! Without a path it shows a built-in sculpted head. ←/→ change the style, Space toggles
 //! cycling through them every two seconds. The mesh is centred and scaled to fit.
+//!
+//! A glTF/GLB file is shown as its scene, through Bevy's glTF loader: its materials,
+//! textures and node transforms, styled at the scene's root, playing its first animation if
+//! it has one (held 0.5 s in, for `--screenshot`).
 
+use std::path::Path;
+
+use bevy::app::PluginGroupBuilder;
 use bevy::prelude::*;
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::style::StyleRegistry;
+use xtoon_dev::scene::{GltfScene, SceneAnimation, SceneClip, SceneFile, ScenePlugin, is_gltf};
 use xtoon_dev::showcase::{
-    CameraStart, ExampleArgs, load_mesh_file, mesh_from_triangles, run_example, spawn_sun,
+    CameraStart, ExampleArgs, load_mesh_file, mesh_from_triangles, run_example_with, spawn_sun,
 };
+
+/// Where a screenshot holds the scene's first animation.
+const SCREENSHOT_ANIMATION_TIME: f32 = 0.5;
 
 #[derive(Resource)]
 struct Viewer {
-    mesh: Mesh,
+    shown: Model,
     style: usize,
     cycling: bool,
     timer: Timer,
+}
+
+/// What the viewer shows.
+enum Model {
+    Mesh(Mesh),
+    Scene {
+        file: SceneFile,
+        animation: SceneAnimation,
+    },
 }
 
 #[derive(Component)]
@@ -28,36 +48,68 @@ struct Shown;
 
 fn main() {
     let args = ExampleArgs::from_env();
-    let mesh = match args.positional.first() {
-        Some(path) => load_mesh_file(std::path::Path::new(path)).unwrap_or_else(|message| {
-            eprintln!("viewer: {message}");
-            std::process::exit(1);
-        }),
+    let fail = |message: String| -> ! {
+        eprintln!("viewer: {message}");
+        std::process::exit(1);
+    };
+    let shown = match args.positional.first().map(Path::new) {
+        Some(path) if is_gltf(path) => Model::Scene {
+            file: SceneFile::at(path).unwrap_or_else(|message| fail(message)),
+            animation: SceneAnimation {
+                clip: SceneClip::First,
+                // A still must not depend on how long loading took.
+                hold_at: args.screenshot.as_ref().map(|_| SCREENSHOT_ANIMATION_TIME),
+            },
+        },
+        Some(path) => Model::Mesh(load_mesh_file(path).unwrap_or_else(|message| fail(message))),
         None => {
             let head = shapes::sculpted_head(48);
-            mesh_from_triangles(&head.positions, &head.indices)
+            Model::Mesh(mesh_from_triangles(&head.positions, &head.indices))
         }
     };
     let help = "<- ->: style   Space: cycle styles";
-    run_example("viewer", help, &args, CameraStart::default(), move |app| {
-        app.insert_resource(Viewer {
-            mesh,
-            style: 0,
-            cycling: false,
-            timer: Timer::from_seconds(2.0, TimerMode::Repeating),
-        })
-        .add_systems(Startup, setup)
-        .add_systems(Update, (keys, cycle));
-    });
+    let source = match &shown {
+        Model::Scene { file, .. } => Some(file.clone()),
+        Model::Mesh(_) => None,
+    };
+    let plugins = move |plugins: PluginGroupBuilder| match &source {
+        Some(file) => file.add_source(plugins),
+        None => plugins,
+    };
+    run_example_with(
+        plugins,
+        "viewer",
+        help,
+        &args,
+        CameraStart::default(),
+        move |app| {
+            app.add_plugins(ScenePlugin)
+                .insert_resource(Viewer {
+                    shown,
+                    style: 0,
+                    cycling: false,
+                    timer: Timer::from_seconds(2.0, TimerMode::Repeating),
+                })
+                .add_systems(Startup, setup)
+                .add_systems(Update, (keys, cycle));
+        },
+    );
 }
 
 fn setup(
     mut commands: Commands,
     mut meshes: ResMut<Assets<Mesh>>,
+    server: Res<AssetServer>,
     viewer: Res<Viewer>,
     registry: Res<StyleRegistry>,
 ) {
-    let mut entity = commands.spawn((Mesh3d(meshes.add(viewer.mesh.clone())), Shown));
+    let mut entity = match &viewer.shown {
+        Model::Mesh(mesh) => commands.spawn((Mesh3d(meshes.add(mesh.clone())), Shown)),
+        // The style goes on the scene's root: the plugin styles every mesh under it.
+        Model::Scene { file, animation } => {
+            commands.spawn((GltfScene::load(&server, file), animation.clone(), Shown))
+        }
+    };
     if let Some(preset) = registry.presets().get(viewer.style) {
         preset.insert(&mut entity, None);
     }

@@ -35,8 +35,10 @@ use xtoon_geometry::{
 const ANALYZE_USAGE: &str = "xtoon analyze <MESH> --out <CSV> [OPTIONS]";
 const PRESETS_USAGE: &str = "xtoon presets <DIR> [--sheets <DIR>]";
 const REPORT_USAGE: &str = "xtoon report <curvature|saliency|styles> [--out-dir <DIR>]";
-const RENDER_USAGE: &str =
-    "xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]";
+const RENDER_USAGE: &str = concat!(
+    "xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]",
+    " [--animation <NAME> [--time <SECONDS>]]"
+);
 const BAKE_USAGE: &str =
     "xtoon bake <IN.glb|IN.gltf> <OUT.glb>\n       xtoon bake --out-dir <DIR> <IN>...";
 
@@ -84,9 +86,11 @@ enum Command {
     /// Writes them under --out-dir and prints their Markdown to stdout.
     #[command(override_usage = REPORT_USAGE)]
     Report(ReportArgs),
-    /// Render a mesh file headless (Vulkan; lavapipe works) in one style
+    /// Render a mesh file or glTF scene headless (Vulkan; lavapipe works) in one style
     ///
-    /// The picture is taken once the mesh's analysis has finished.
+    /// A .gltf/.glb file is rendered as its scene, with its materials, textures and node
+    /// transforms. The picture is taken once everything has loaded and the meshes' analysis
+    /// has finished.
     #[command(override_usage = RENDER_USAGE)]
     Render(RenderArgs),
     /// Write _CURVATURE and _SALIENCY vertex attributes into a GLB
@@ -261,7 +265,7 @@ impl ReportName {
 
 #[derive(Debug, Args)]
 struct RenderArgs {
-    /// The mesh file (as for analyze)
+    /// The mesh file (as for analyze); a .gltf or .glb file is rendered as its scene
     #[arg(value_name = "MESH")]
     mesh: Option<PathBuf>,
     /// The style preset (required)
@@ -286,6 +290,23 @@ struct RenderArgs {
     // Optional rather than a clap default, so that the default is `RENDER_EYE` itself.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_eye)]
     eye: Option<Vec3>,
+    /// Pose a glTF scene by its animation of this name (the scene keeps its file pose
+    /// without it)
+    #[arg(long, value_name = "NAME")]
+    animation: Option<String>,
+    /// The time into the --animation at which it is posed, in seconds (wrapped into the
+    /// looping clip) [default: 0]
+    #[arg(long, value_name = "SECONDS", value_parser = parse_time)]
+    time: Option<f32>,
+}
+
+/// A finite, non-negative number of seconds.
+fn parse_time(text: &str) -> Result<f32, String> {
+    text.trim()
+        .parse::<f32>()
+        .ok()
+        .filter(|t| t.is_finite() && *t >= 0.0)
+        .ok_or_else(|| format!("--time expects a number of seconds, 0 or more, got {text:?}"))
 }
 
 /// `X,Y,Z`: three finite numbers, not all zero (the camera must not sit at the centre).
@@ -503,24 +524,37 @@ fn presets(args: PresetsArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// `xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]`.
+/// `xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]
+/// [--animation <NAME> [--time <SECONDS>]]`.
 fn render(args: RenderArgs) -> Result<(), CliError> {
-    use xtoon_cli::render::render_mesh_file;
+    use xtoon_cli::render::{RENDER_EYE, render_mesh_file, render_scene_file};
+    use xtoon_dev::scene::{SceneAnimation, SceneClip, is_gltf};
     use xtoon_dev::showcase::style_preset;
     let mesh = args.mesh.ok_or_else(|| usage("render needs a mesh file"))?;
     let style = args.style.ok_or_else(|| usage("render needs --style"))?;
     let out = args.out.ok_or_else(|| usage("render needs --out <PNG>"))?;
     // Cannot fail for a name clap accepted (both come from the same registry).
     let style = style_preset(&style).map_err(usage)?;
-    render_mesh_file(
-        &mesh,
-        &style,
-        &out,
-        args.size,
-        args.volume.as_deref(),
-        args.eye.unwrap_or(xtoon_cli::render::RENDER_EYE),
-    )
-    .map_err(CliError::Other)?;
+    let animation = match (args.animation, args.time) {
+        (Some(name), time) => Some(SceneAnimation {
+            clip: SceneClip::Named(name),
+            hold_at: Some(time.unwrap_or(0.0)),
+        }),
+        (None, Some(_)) => return Err(usage("--time needs --animation")),
+        (None, None) => None,
+    };
+    let scene = is_gltf(&mesh);
+    if animation.is_some() && !scene {
+        return Err(usage("--animation needs a glTF scene (.gltf or .glb)"));
+    }
+    let eye = args.eye.unwrap_or(RENDER_EYE);
+    let volume = args.volume.as_deref();
+    let rendered = if scene {
+        render_scene_file(&mesh, &style, &out, args.size, volume, eye, animation)
+    } else {
+        render_mesh_file(&mesh, &style, &out, args.size, volume, eye)
+    };
+    rendered.map_err(CliError::Other)?;
     eprintln!("xtoon: wrote {}", out.display());
     Ok(())
 }

@@ -37,6 +37,7 @@ use bevy::{
 };
 use thiserror::Error;
 
+use bevy_xtoon::gltf::xtoon_gltf_plugin;
 use bevy_xtoon::material::XToonMaterialPlugin;
 
 /// Frames to wait for pipelines to finish compiling before giving up.
@@ -96,8 +97,9 @@ fn record_render_error(
 
 /// The default plugins, set up for rendering without a window: no winit, no
 /// pipelined rendering (frames finish inside `update`), synchronous pipeline
-/// compilation, no file watching, and logging only when `XTOON_LOG` is set
-/// (the global logger can only be installed once per process).
+/// compilation, no file watching, glTF files' baked attributes loaded
+/// ([`xtoon_gltf_plugin`]), and logging only when `XTOON_LOG` is set (the global logger
+/// can only be installed once per process).
 pub fn headless_plugins() -> PluginGroupBuilder {
     headless_plugins_with(WgpuSettings::default())
 }
@@ -121,6 +123,7 @@ pub fn headless_plugins_with(settings: WgpuSettings) -> PluginGroupBuilder {
             watch_for_changes_override: Some(false),
             ..default()
         })
+        .set(xtoon_gltf_plugin())
         .disable::<PipelinedRenderingPlugin>()
         .disable::<TerminalCtrlCHandlerPlugin>();
     let group = group.disable::<bevy::winit::WinitPlugin>();
@@ -192,9 +195,18 @@ impl HeadlessRenderer {
         settings: WgpuSettings,
         setup: impl FnOnce(&mut App),
     ) -> Result<Self, CaptureError> {
+        Self::with_plugins(headless_plugins_with(settings), setup)
+    }
+
+    /// [`HeadlessRenderer::with_setup`] with `plugins` (from [`headless_plugins`], with
+    /// changes) in place of the headless default plugins.
+    pub fn with_plugins(
+        plugins: PluginGroupBuilder,
+        setup: impl FnOnce(&mut App),
+    ) -> Result<Self, CaptureError> {
         let built = catch_unwind(AssertUnwindSafe(|| {
             let mut app = App::new();
-            app.add_plugins(headless_plugins_with(settings));
+            app.add_plugins(plugins);
             app
         }));
         let mut app = built.map_err(|payload| CaptureError::NoAdapter(panic_text(&*payload)))?;

@@ -8,6 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use bevy::app::PluginGroupBuilder;
 use bevy::asset::RenderAssetUsages;
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::mesh::{Indices, PrimitiveTopology};
@@ -23,7 +24,8 @@ use bevy_xtoon::style::{
     AppliedStyle, StylePreset, StyleRegistry, StyleSources, ToneVolumeLibrary,
 };
 
-use crate::render_capture::{CaptureError, HeadlessRenderer};
+use crate::render_capture::{CaptureError, HeadlessRenderer, headless_plugins};
+use crate::scene;
 
 /// The built-in styles' presets ([`StyleRegistry::builtin`]), in gallery order.
 pub fn style_presets() -> Vec<StylePreset> {
@@ -252,6 +254,9 @@ pub enum StillError {
     /// The geometry analysis did not finish in time.
     #[error("the geometry analysis did not finish within {0:?}")]
     AnalysisTimeout(Duration),
+    /// A glTF scene could not be loaded or posed (the message says why).
+    #[error("{0}")]
+    Scene(String),
 }
 
 /// How long a still waits for analysis before giving up.
@@ -267,7 +272,8 @@ pub fn painted_tones() -> AmbientLight {
     }
 }
 
-/// Renders one frame offscreen at `size` after `setup` has built the scene and every mesh's
+/// Renders one frame offscreen at `size` after `setup` has built the scene, every glTF
+/// scene has loaded with its textures and been posed ([`scene::GltfScene`]) and every mesh's
 /// analysis has finished, and saves it as PNG.
 ///
 /// `setup` adds systems or resources to the app (e.g. a `Startup` system spawning the scene);
@@ -278,7 +284,19 @@ pub fn render_still(
     out: &Path,
     setup: impl FnOnce(&mut App),
 ) -> Result<(), StillError> {
-    let mut renderer = HeadlessRenderer::with_setup(|app| {
+    render_still_with(|plugins| plugins, size, camera, out, setup)
+}
+
+/// [`render_still`] with the default plugins changed by `plugins` first (e.g.
+/// [`scene::SceneFile::add_source`]).
+pub fn render_still_with(
+    plugins: impl FnOnce(PluginGroupBuilder) -> PluginGroupBuilder,
+    size: UVec2,
+    camera: CameraStart,
+    out: &Path,
+    setup: impl FnOnce(&mut App),
+) -> Result<(), StillError> {
+    let mut renderer = HeadlessRenderer::with_plugins(plugins(headless_plugins()), |app| {
         app.add_plugins(XToonPlugin::default());
         setup(app);
     })?;
@@ -300,7 +318,12 @@ pub fn render_still(
         let in_flight = world.resource::<MeshAnalysisRegistry>().in_flight();
         let building = world.resource::<ToneVolumeLibrary>().is_building();
         let unstyled = unstyled_meshes(world);
-        idle_frames = if in_flight == 0 && !building && unstyled == 0 && tone_volumes_present(world)
+        let scenes_ready = scene::scenes_ready(world).map_err(StillError::Scene)?;
+        idle_frames = if scenes_ready
+            && in_flight == 0
+            && !building
+            && unstyled == 0
+            && tone_volumes_present(world)
         {
             idle_frames + 1
         } else {
@@ -392,8 +415,21 @@ pub fn run_example(
     camera: CameraStart,
     setup: impl FnOnce(&mut App),
 ) {
+    run_example_with(|plugins| plugins, title, help, args, camera, setup);
+}
+
+/// [`run_example`] with the default plugins changed by `plugins` first (e.g.
+/// [`scene::SceneFile::add_source`]).
+pub fn run_example_with(
+    plugins: impl FnOnce(PluginGroupBuilder) -> PluginGroupBuilder,
+    title: &str,
+    help: &str,
+    args: &ExampleArgs,
+    camera: CameraStart,
+    setup: impl FnOnce(&mut App),
+) {
     if let Some(path) = &args.screenshot {
-        match render_still(args.size, camera, path, setup) {
+        match render_still_with(plugins, args.size, camera, path, setup) {
             Ok(()) => println!("{title}: wrote {}", path.display()),
             Err(error) => {
                 eprintln!("{title}: {error}");
@@ -402,21 +438,28 @@ pub fn run_example(
         }
         return;
     }
-    run_window(title, help, camera, setup);
+    run_window(plugins, title, help, camera, setup);
 }
 
-fn run_window(title: &str, help: &str, camera: CameraStart, setup: impl FnOnce(&mut App)) {
+fn run_window(
+    plugins: impl FnOnce(PluginGroupBuilder) -> PluginGroupBuilder,
+    title: &str,
+    help: &str,
+    camera: CameraStart,
+    setup: impl FnOnce(&mut App),
+) {
     let mut app = App::new();
-    app.add_plugins((
-        DefaultPlugins
-            .set(WindowPlugin {
-                primary_window: Some(Window {
-                    title: title.to_string(),
-                    ..default()
-                }),
+    let default_plugins = DefaultPlugins
+        .set(WindowPlugin {
+            primary_window: Some(Window {
+                title: title.to_string(),
                 ..default()
-            })
-            .set(xtoon_gltf_plugin()),
+            }),
+            ..default()
+        })
+        .set(xtoon_gltf_plugin());
+    app.add_plugins((
+        plugins(default_plugins),
         XToonPlugin::default(),
         OrbitCameraPlugin,
     ));
