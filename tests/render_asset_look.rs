@@ -382,27 +382,66 @@ fn materials_vertex_colours_and_flat_faces_survive() {
     // Face centres projected: the view's right is (1, 0, -1)/√2, up (-1, 2, -1)/√6.
     let right = Vec3::new(1.0, 0.0, -1.0).normalize();
     let up = Vec3::new(-1.0, 2.0, -1.0).normalize();
+    // Each face's centre and four points three quarters of the way to its corners: with
+    // the asset's split normals all five take the face's band; re-smoothed normals would
+    // tilt towards the corners there and change band.
+    let face_points = |normal: Vec3| -> Vec<(u32, u32)> {
+        let (u, v) = normal.any_orthonormal_pair();
+        let centre = normal * 0.6;
+        [Vec3::ZERO, u + v, u - v, -u + v, -u - v]
+            .into_iter()
+            .map(|offset| {
+                let point = centre + offset * 0.45;
+                let px = frame.width as f32 / 2.0 + point.dot(right) / 2.4 * frame.height as f32;
+                let py = frame.height as f32 / 2.0 - point.dot(up) / 2.4 * frame.height as f32;
+                (px as u32, py as u32)
+            })
+            .collect()
+    };
     let mut seen = Vec::new();
     for normal in [Vec3::X, Vec3::Y, Vec3::Z] {
-        let centre = normal * 0.6;
-        let px = (frame.width as f32 / 2.0 + centre.dot(right) / 2.4 * frame.height as f32) as u32;
-        let py = (frame.height as f32 / 2.0 - centre.dot(up) / 2.4 * frame.height as f32) as u32;
         let expected = colours[band_of(normal.dot(towards_light))];
-        // A 5×5 patch around the face centre is one flat band.
-        for dy in 0..5 {
-            for dx in 0..5 {
-                let pixel = frame.pixel(px + dx - 2, py + dy - 2).expect("inside");
-                assert!(
-                    close(pixel, [expected; 3], 3),
-                    "face {normal}: pixel {pixel:?} is band {expected} (its own normal's n·l {:.2})",
-                    normal.dot(towards_light)
-                );
-            }
+        for (px, py) in face_points(normal) {
+            let pixel = frame.pixel(px, py).expect("inside");
+            assert!(
+                close(pixel, [expected; 3], 3),
+                "face {normal} at ({px}, {py}): {pixel:?}, not band {expected} (its own normal's n·l {:.2})",
+                normal.dot(towards_light)
+            );
         }
         seen.push(expected);
     }
     seen.dedup();
     assert!(seen.len() >= 2, "the faces are told apart: {seen:?}");
+
+    // The other styles whose coordinates read only the normal (under this orthographic
+    // camera and directional light) paint each face in one colour too.
+    let registry = StyleRegistry::builtin();
+    for name in ["xtoon-backlight", "xtoon-highlight"] {
+        {
+            let mut commands = renderer.world_mut().commands();
+            let mut styled = commands.entity(root);
+            registry.remove_all(&mut styled);
+            registry
+                .preset(name)
+                .expect("preset")
+                .insert(&mut styled, None);
+        }
+        renderer.world_mut().flush();
+        let frame = settle_and_capture(&mut renderer, &target);
+        for normal in [Vec3::X, Vec3::Y, Vec3::Z] {
+            let points = face_points(normal);
+            let first = frame.pixel(points[0].0, points[0].1).expect("inside");
+            assert!(first[3] > 0, "{name}: face {normal} drawn");
+            for (px, py) in points {
+                let pixel = frame.pixel(px, py).expect("inside");
+                assert!(
+                    close(pixel, [first[0], first[1], first[2]], 3),
+                    "{name}: face {normal} is flat: {pixel:?} at ({px}, {py}), {first:?} at its centre"
+                );
+            }
+        }
+    }
 }
 
 /// One quad facing +z under `PlainToon` over `volume`, dressed in `material`.
