@@ -7,13 +7,11 @@ use std::time::{Duration, Instant};
 
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::ScalingMode;
-use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::image::{ImageSampler, ImageSamplerDescriptor};
 use bevy::light::light_consts::lux;
 use bevy::pbr::{DistanceFog, FogFalloff};
 use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
-use bevy::render::view::Msaa;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::style::{AppliedStyle, PlainToon, StyleRegistry, ToneVolumeLibrary};
 use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer};
@@ -71,12 +69,7 @@ fn spawn_camera(renderer: &mut HeadlessRenderer, target: &Handle<Image>, eye: Ve
     renderer
         .world_mut()
         .spawn((
-            Camera3d::default(),
-            Camera {
-                clear_color: ClearColorConfig::Custom(Color::NONE),
-                ..default()
-            },
-            HeadlessRenderer::target(target),
+            HeadlessRenderer::plain_camera(target),
             Projection::Orthographic(OrthographicProjection {
                 scaling_mode: ScalingMode::FixedVertical {
                     viewport_height: 2.4,
@@ -84,12 +77,6 @@ fn spawn_camera(renderer: &mut HeadlessRenderer, target: &Handle<Image>, eye: Ve
                 ..OrthographicProjection::default_3d()
             }),
             Transform::from_translation(eye).looking_at(Vec3::ZERO, Vec3::Y),
-            Msaa::Off,
-            Tonemapping::None,
-            AmbientLight {
-                brightness: 0.0,
-                ..default()
-            },
         ))
         .id()
 }
@@ -468,6 +455,17 @@ fn spawn_styled_quad(
         .id()
 }
 
+fn despawn_styled_quads(renderer: &mut HeadlessRenderer) {
+    let world = renderer.world_mut();
+    let entities: Vec<Entity> = world
+        .query_filtered::<Entity, With<PlainToon>>()
+        .iter(world)
+        .collect();
+    for entity in entities {
+        world.entity_mut(entity).despawn();
+    }
+}
+
 fn centre(frame: &CapturedFrame, fx: f32, fy: f32) -> [u8; 4] {
     frame
         .pixel(
@@ -545,14 +543,7 @@ fn normal_maps_and_emissive_shade_as_predicted() {
 
     // Emissive: a quad facing away from the light (n·l = 0: the darkest band, 20) with an
     // emissive colour shows tone + emissive, in linear light.
-    let entities: Vec<Entity> = renderer
-        .world_mut()
-        .query_filtered::<Entity, With<PlainToon>>()
-        .iter(renderer.world_mut())
-        .collect();
-    for entity in entities {
-        renderer.world_mut().entity_mut(entity).despawn();
-    }
+    despawn_styled_quads(&mut renderer);
     let sun = renderer
         .world_mut()
         .query_filtered::<Entity, With<DirectionalLight>>()
@@ -670,14 +661,7 @@ fn light_colour_ambient_and_fog_act_as_in_bevy() {
     // Fog: the styled quad and an unlit StandardMaterial twin, both white, at the same
     // distance from the camera, blend towards the fog colour alike and by Bevy's linear
     // formula.
-    let entities: Vec<Entity> = renderer
-        .world_mut()
-        .query_filtered::<Entity, With<PlainToon>>()
-        .iter(renderer.world_mut())
-        .collect();
-    for entity in entities {
-        renderer.world_mut().entity_mut(entity).despawn();
-    }
+    despawn_styled_quads(&mut renderer);
     renderer
         .world_mut()
         .entity_mut(lamp)

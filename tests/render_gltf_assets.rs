@@ -7,9 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::prelude::*;
-use bevy::render::view::Msaa;
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::MeshAnalysisRegistry;
 use bevy_xtoon::material::XToonMaterial;
@@ -58,19 +56,8 @@ fn render(path: &Path, style: Option<&str>, eye: Vec3) -> Option<Rendered> {
     let target = renderer.add_render_target(SIZE, SIZE);
     let world = renderer.world_mut();
     world.spawn((
-        Camera3d::default(),
-        Camera {
-            clear_color: ClearColorConfig::Custom(Color::NONE),
-            ..default()
-        },
-        HeadlessRenderer::target(&target),
+        HeadlessRenderer::plain_camera(&target),
         Transform::from_translation(eye).looking_at(Vec3::ZERO, Vec3::Y),
-        Msaa::Off,
-        Tonemapping::None,
-        AmbientLight {
-            brightness: 0.0,
-            ..default()
-        },
     ));
     world.spawn((
         DirectionalLight::default(),

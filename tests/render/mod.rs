@@ -25,13 +25,9 @@ use std::{
 use bevy::{
     asset::RenderAssetUsages,
     camera::ScalingMode,
-    core_pipeline::tonemapping::Tonemapping,
     image::{ImageAddressMode, ImageFilterMode, ImageSampler, ImageSamplerDescriptor},
     prelude::*,
-    render::{
-        render_resource::{Extent3d, TextureDimension, TextureFormat},
-        view::Msaa,
-    },
+    render::render_resource::{Extent3d, TextureDimension, TextureFormat},
 };
 use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::material::{
@@ -379,20 +375,9 @@ impl View {
     pub fn spawn(&self, world: &mut World, target: &Handle<Image>) -> Entity {
         world
             .spawn((
-                Camera3d::default(),
-                Camera {
-                    clear_color: ClearColorConfig::Custom(Color::NONE),
-                    ..default()
-                },
-                HeadlessRenderer::target(target),
+                HeadlessRenderer::plain_camera(target),
                 self.projection(),
                 self.transform(),
-                Msaa::Off,
-                Tonemapping::None,
-                AmbientLight {
-                    brightness: 0.0,
-                    ..default()
-                },
             ))
             .id()
     }

@@ -249,21 +249,30 @@ impl HeadlessRenderer {
     pub fn spawn_plain_camera(&mut self, target: &Handle<Image>, eye: Vec3) -> Entity {
         self.world_mut()
             .spawn((
-                Camera3d::default(),
-                Camera {
-                    clear_color: ClearColorConfig::Custom(Color::NONE),
-                    ..default()
-                },
-                Self::target(target),
+                Self::plain_camera(target),
                 Transform::from_translation(eye).looking_at(Vec3::ZERO, Vec3::Y),
-                Msaa::Off,
-                Tonemapping::None,
-                AmbientLight {
-                    brightness: 0.0,
-                    ..default()
-                },
             ))
             .id()
+    }
+
+    /// A camera rendering into `target` exactly as the shader computes it (transparent
+    /// clear colour, no MSAA, no tonemapping, no ambient light); add a `Transform` and,
+    /// if wanted, a `Projection`.
+    pub fn plain_camera(target: &Handle<Image>) -> impl Bundle {
+        (
+            Camera3d::default(),
+            Camera {
+                clear_color: ClearColorConfig::Custom(Color::NONE),
+                ..default()
+            },
+            Self::target(target),
+            Msaa::Off,
+            Tonemapping::None,
+            AmbientLight {
+                brightness: 0.0,
+                ..default()
+            },
+        )
     }
 
     /// The adapter in use, e.g. `"llvmpipe (LLVM 15.0.6, 256 bits)"`.
