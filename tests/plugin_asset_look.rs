@@ -5,7 +5,9 @@ mod plugin_support;
 
 use bevy::prelude::*;
 use bevy_xtoon::material::XToonMaterial;
-use bevy_xtoon::style::{AppliedStyle, OutFocusing, PlainToon, StashedStandardMaterial};
+use bevy_xtoon::style::{
+    AppliedStyle, DebugQuantity, GeometryDebugView, OutFocusing, PlainToon, StashedStandardMaterial,
+};
 use plugin_support::{add_mesh, app, run_frames};
 
 fn app_with_standard_materials() -> App {
@@ -169,4 +171,45 @@ fn dressed_materials_follow_their_source_and_removal_restores_it() {
                 .is_none()
         );
     }
+}
+
+#[test]
+fn the_debug_view_shows_its_quantity_unmixed_with_the_asset() {
+    let mut app = app_with_standard_materials();
+    let mesh = quad_mesh(&mut app);
+    let texture = app
+        .world_mut()
+        .resource_mut::<Assets<Image>>()
+        .add(Image::default());
+    let own = app
+        .world_mut()
+        .resource_mut::<Assets<StandardMaterial>>()
+        .add(StandardMaterial {
+            base_color: Color::linear_rgb(0.8, 0.4, 0.1),
+            base_color_texture: Some(texture),
+            ..default()
+        });
+    let entity = app
+        .world_mut()
+        .spawn((
+            Mesh3d(mesh),
+            MeshMaterial3d(own.clone()),
+            GeometryDebugView::new(DebugQuantity::Curvature),
+        ))
+        .id();
+    run_frames(&mut app, 2);
+    let shown = material(&app, &applied(&app, entity));
+    assert_eq!(shown.base_color_texture, None);
+    assert_eq!(shown.base_color, Color::WHITE);
+    // Its own material still comes back when the view is removed.
+    app.world_mut()
+        .entity_mut(entity)
+        .remove::<GeometryDebugView>();
+    run_frames(&mut app, 2);
+    assert_eq!(
+        app.world()
+            .get::<MeshMaterial3d<StandardMaterial>>(entity)
+            .map(|m| &m.0),
+        Some(&own)
+    );
 }

@@ -625,6 +625,9 @@ impl XToonStyle for GeometryDebugView {
     fn name(&self) -> &'static str {
         "GeometryDebugView"
     }
+    fn keeps_asset_look(&self) -> bool {
+        false
+    }
     fn needs(&self) -> GeometryNeeds {
         match self.quantity {
             DebugQuantity::Curvature => GeometryNeeds::CURVATURE,

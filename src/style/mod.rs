@@ -131,6 +131,12 @@ pub trait XToonStyle: Component + Clone {
     fn set_tone_volume(&mut self, volume: Option<Handle<Image>>);
     /// The material for this style with `tone_volume`.
     fn material(&self, tone_volume: Handle<Image>) -> XToonMaterial;
+    /// Whether the style dresses each mesh's own `StandardMaterial`
+    /// ([`XToonMaterial::with_standard_material`]; the default) or draws its material as
+    /// it is, as [`GeometryDebugView`] does to show its quantity unmixed with the asset.
+    fn keeps_asset_look(&self) -> bool {
+        true
+    }
     /// Named values of the style for tools (`xtoon render --style NAME`, the gallery), in
     /// kebab case. None by default.
     fn presets() -> Vec<(&'static str, Self)> {

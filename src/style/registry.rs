@@ -141,6 +141,7 @@ struct StyleEntry {
     name: &'static str,
     priority: i32,
     needs: GeometryNeeds,
+    keeps_asset_look: bool,
     material: Handle<XToonMaterial>,
 }
 
@@ -156,6 +157,12 @@ impl StyleSources {
     /// The winning style's name, material and needs; `None` when the entity has no style.
     pub fn winner(&self) -> Option<(&'static str, &Handle<XToonMaterial>, GeometryNeeds)> {
         self.entries.first().map(|e| (e.name, &e.material, e.needs))
+    }
+
+    /// Whether the winning style dresses the meshes' own materials
+    /// ([`XToonStyle::keeps_asset_look`]).
+    pub fn winner_keeps_asset_look(&self) -> bool {
+        self.entries.first().is_some_and(|e| e.keeps_asset_look)
     }
 
     /// Whether the entity has a style.
@@ -329,6 +336,7 @@ fn collect_one<S: XToonStyle>(
         name: style.name(),
         priority: style.priority(),
         needs: style.needs(),
+        keeps_asset_look: style.keeps_asset_look(),
         material,
     };
     let Some(mut sources) = sources else {

@@ -139,7 +139,13 @@ pub(crate) fn sync_styles(
         );
     }
 
-    type Resolved = (Entity, Handle<XToonMaterial>, GeometryNeeds, &'static str);
+    type Resolved = (
+        Entity,
+        Handle<XToonMaterial>,
+        GeometryNeeds,
+        &'static str,
+        bool,
+    );
     // Entities under one styled root share its winner: look it up once per run.
     let mut resolved: EntityHashMap<Option<Resolved>> = EntityHashMap::default();
     for target in targets {
@@ -153,17 +159,27 @@ pub(crate) fn sync_styles(
             Some(source) => resolved
                 .entry(source)
                 .or_insert_with(|| {
-                    let (name, handle, needs) = styles.get(source).ok()?.winner()?;
-                    Some((source, handle.clone(), needs, name))
+                    let sources = styles.get(source).ok()?;
+                    let (name, handle, needs) = sources.winner()?;
+                    Some((
+                        source,
+                        handle.clone(),
+                        needs,
+                        name,
+                        sources.winner_keeps_asset_look(),
+                    ))
                 })
                 .clone(),
             None => None,
         };
         let mut entity = commands.entity(target);
         match style {
-            Some((source, style_material, needs, name)) => {
+            Some((source, style_material, needs, name, keeps_asset_look)) => {
                 // The style tints the mesh's own material rather than replacing it.
-                let own = standard.map(|m| &m.0).or(stash.map(|s| &s.0));
+                let own = standard
+                    .map(|m| &m.0)
+                    .or(stash.map(|s| &s.0))
+                    .filter(|_| keeps_asset_look);
                 let handle = match (own, assets.standard.as_deref()) {
                     (Some(own), Some(standard)) => assets.dressed.get_or_add(
                         &style_material,
