@@ -12,9 +12,7 @@ use bevy_xtoon::XToonPlugin;
 use bevy_xtoon::analysis::MeshAnalysisRegistry;
 use bevy_xtoon::material::XToonMaterial;
 use bevy_xtoon::style::{AppliedStyle, StashedStandardMaterial, StyleRegistry, ToneVolumeLibrary};
-use xtoon_dev::render_capture::{
-    CaptureError, CapturedFrame, HeadlessRenderer, gpu_required, headless_plugins,
-};
+use xtoon_dev::render_capture::{CapturedFrame, HeadlessRenderer, headless_plugins};
 use xtoon_dev::scene::{
     GltfScene, SceneAnimation, SceneClip, SceneFile, ScenePlugin, scenes_ready,
 };
@@ -42,17 +40,13 @@ struct Rendered {
 /// which PBR's white speculars and metal reflections would blur.
 fn render(path: &Path, style: Option<&str>, eye: Vec3) -> Option<Rendered> {
     let file = SceneFile::at(path).unwrap_or_else(|e| panic!("{e}"));
-    let renderer = HeadlessRenderer::with_plugins(file.add_source(headless_plugins()), |app| {
-        app.add_plugins((XToonPlugin::default(), ScenePlugin));
-    });
-    let mut renderer = match renderer {
-        Ok(renderer) => renderer,
-        Err(CaptureError::NoAdapter(reason)) if !gpu_required() => {
-            eprintln!("note: no graphics adapter ({reason}); skipping the glTF asset test");
-            return None;
-        }
-        Err(error) => panic!("renderer: {error}"),
-    };
+    let mut renderer = HeadlessRenderer::for_test_with(
+        "the glTF asset test",
+        file.add_source(headless_plugins()),
+        |app| {
+            app.add_plugins((XToonPlugin::default(), ScenePlugin));
+        },
+    )?;
     let target = renderer.add_render_target(SIZE, SIZE);
     let world = renderer.world_mut();
     world.spawn((

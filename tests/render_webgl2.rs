@@ -31,7 +31,7 @@ use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::style::{AppliedStyle, ToneVolumeLibrary};
 use bevy_xtoon::volume::ToneVolumeLimit;
 use xtoon_dev::render_capture::{
-    CaptureError, CapturedFrame, HeadlessRenderer, gpu_required, webgl2_settings,
+    CapturedFrame, HeadlessRenderer, headless_plugins_with, webgl2_settings,
 };
 use xtoon_dev::showcase::{mesh_from_triangles, style_presets};
 
@@ -46,19 +46,9 @@ const WAIT: Duration = Duration::from_secs(120);
 const REFERENCE_DIR: &str = "XTOON_WEBGL2_REFERENCE_DIR";
 
 fn renderer(test: &str, settings: WgpuSettings) -> Option<HeadlessRenderer> {
-    match HeadlessRenderer::with_settings(settings, |app| {
+    HeadlessRenderer::for_test_with(test, headless_plugins_with(settings), |app| {
         app.add_plugins(XToonPlugin::default());
-    }) {
-        Ok(renderer) => Some(renderer),
-        Err(CaptureError::NoAdapter(reason)) if !gpu_required() => {
-            eprintln!(
-                "SKIPPED {test}: no GPU adapter ({reason}); install mesa-vulkan-drivers \
-                 (lavapipe) or set XTOON_REQUIRE_GPU=1 to make this a failure"
-            );
-            None
-        }
-        Err(error) => panic!("{test}: renderer: {error}"),
-    }
+    })
 }
 
 /// Renders a torus in every built-in style preset under a directional and a point light;

@@ -233,7 +233,20 @@ impl HeadlessRenderer {
     /// When the renderer cannot be built for another reason, or without an adapter under
     /// `XTOON_REQUIRE_GPU=1`.
     pub fn for_test(test: &str, setup: impl FnOnce(&mut App)) -> Option<Self> {
-        match Self::with_setup(setup) {
+        Self::for_test_with(test, headless_plugins(), setup)
+    }
+
+    /// [`HeadlessRenderer::for_test`] with `plugins` (from [`headless_plugins`] or
+    /// [`headless_plugins_with`], with changes) in place of the headless default plugins.
+    ///
+    /// # Panics
+    /// As [`HeadlessRenderer::for_test`].
+    pub fn for_test_with(
+        test: &str,
+        plugins: PluginGroupBuilder,
+        setup: impl FnOnce(&mut App),
+    ) -> Option<Self> {
+        match Self::with_plugins(plugins, setup) {
             Ok(renderer) => Some(renderer),
             Err(CaptureError::NoAdapter(reason)) if !gpu_required() => {
                 eprintln!("note: no graphics adapter ({reason}); skipping {test}");
