@@ -132,6 +132,16 @@ fn dressed_materials_follow_their_source_and_removal_restores_it() {
         material(&app, &applied(&app, window)).alpha_mode,
         AlphaMode::Mask(0.3)
     );
+    // Blended glass under an opaque style blends as Bevy's transparent pass does: no depth.
+    app.world_mut()
+        .resource_mut::<Assets<StandardMaterial>>()
+        .get_mut(&glass)
+        .expect("glass")
+        .alpha_mode = AlphaMode::Blend;
+    run_frames(&mut app, 2);
+    let blended = material(&app, &applied(&app, window));
+    assert_eq!(blended.alpha_mode, AlphaMode::Blend);
+    assert!(!blended.blend_depth_write);
 
     // The asset changes at run time: the styled material follows.
     app.world_mut()
@@ -152,6 +162,10 @@ fn dressed_materials_follow_their_source_and_removal_restores_it() {
     assert_eq!(
         material(&app, &applied(&app, window)).alpha_mode,
         AlphaMode::Blend
+    );
+    assert!(
+        material(&app, &applied(&app, window)).blend_depth_write,
+        "out-focusing keeps its depth writes"
     );
     assert!(app.world().get::<StashedStandardMaterial>(window).is_some());
 

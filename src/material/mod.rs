@@ -424,10 +424,12 @@ impl XToonMaterial {
     /// `base_color` multiplied in as a tint (white keeps the asset's own colours). The
     /// tone volume, axes and lighting stay this material's.
     ///
-    /// Alpha: an opaque style takes the asset's alpha mode (masks and glass keep working);
-    /// a style that blends ([`XToonMaterial::out_focusing`]) keeps its own, since it
-    /// needs blending to draw at all.
+    /// Alpha: an opaque style takes the asset's alpha mode (masks and glass keep working,
+    /// and blended glass writes no depth, as in Bevy's transparent pass); a style that
+    /// blends ([`XToonMaterial::out_focusing`]) keeps its own mode and depth writes, since
+    /// it needs blending to draw at all.
     pub fn with_standard_material(&self, source: &StandardMaterial) -> XToonMaterial {
+        let style_is_opaque = matches!(self.alpha_mode, AlphaMode::Opaque);
         let tint = self.base_color.to_linear();
         let asset = source.base_color.to_linear();
         XToonMaterial {
@@ -449,10 +451,12 @@ impl XToonMaterial {
             cull_mode: source.cull_mode,
             unlit: source.unlit,
             fog_enabled: source.fog_enabled,
-            alpha_mode: match self.alpha_mode {
-                AlphaMode::Opaque => source.alpha_mode,
-                own => own,
+            alpha_mode: if style_is_opaque {
+                source.alpha_mode
+            } else {
+                self.alpha_mode
             },
+            blend_depth_write: !style_is_opaque && self.blend_depth_write,
             ..self.clone()
         }
     }
