@@ -253,7 +253,7 @@ pub fn write_curvature_report(out_dir: &Path) -> Result<String, Box<dyn std::err
 
     draw_chart(&out_dir.join("curvature_chart.svg"), &samples)?;
     writeln!(md, "\n![error against time](curvature_chart.svg)")?;
-    std::fs::write(out_dir.join("curvature_results.md"), &md)?;
+    super::write_report(&out_dir.join("curvature_results.md"), &md)?;
     Ok(md)
 }
 

@@ -4,3 +4,47 @@
 pub mod curvature;
 pub mod saliency;
 pub mod styles;
+
+use std::path::Path;
+
+/// The line after which a report file holds sections recorded by hand (peer comparisons
+/// run with tools outside the report); a regenerated report keeps them.
+pub const RECORDED_SECTIONS_MARKER: &str = "<!-- Recorded by hand below this line; `xtoon report` keeps it when it regenerates the rest. -->";
+
+/// `generated`, followed by the hand-recorded part of `existing` (from
+/// [`RECORDED_SECTIONS_MARKER`] on), if it has one.
+pub fn keep_recorded_sections(generated: &str, existing: &str) -> String {
+    match existing.find(RECORDED_SECTIONS_MARKER) {
+        Some(start) => format!("{}\n{}", generated.trim_end(), &existing[start..]),
+        None => generated.to_owned(),
+    }
+}
+
+/// Writes the report `generated` to `path`, keeping the sections recorded by hand in the
+/// file it replaces.
+pub fn write_report(path: &Path, generated: &str) -> std::io::Result<()> {
+    let existing = std::fs::read_to_string(path).unwrap_or_default();
+    std::fs::write(path, keep_recorded_sections(generated, &existing))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn regenerated_reports_keep_the_hand_recorded_sections() {
+        let existing = format!(
+            "# Old\n\nold figures\n{RECORDED_SECTIONS_MARKER}\n\n## Against peers\n\nby hand\n"
+        );
+        let kept = keep_recorded_sections("# New\n\nnew figures\n", &existing);
+        assert_eq!(
+            kept,
+            format!(
+                "# New\n\nnew figures\n{RECORDED_SECTIONS_MARKER}\n\n## Against peers\n\nby hand\n"
+            )
+        );
+        assert!(!kept.contains("old figures"));
+        // Without the marker everything is regenerated.
+        assert_eq!(keep_recorded_sections("# New\n", "# Old\n"), "# New\n");
+    }
+}

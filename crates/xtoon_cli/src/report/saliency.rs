@@ -540,7 +540,7 @@ pub fn write_saliency_report(out_dir: &Path) -> Result<String, Box<dyn std::erro
          exact implementation took {NUMPY_NEFERTITI_SECONDS} s on nefertiti_lowres (the \
          saliency issue)."
     )?;
-    std::fs::write(out_dir.join("saliency_results.md"), &md)?;
+    super::write_report(&out_dir.join("saliency_results.md"), &md)?;
     Ok(md)
 }
 
