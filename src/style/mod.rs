@@ -20,6 +20,10 @@
 //!
 //! Rules:
 //!
+//! - A style tints each mesh's own `StandardMaterial` (e.g. from glTF) rather than
+//!   replacing it: the mesh gets the style's material dressed in its own
+//!   ([`XToonMaterial::with_standard_material`], shared per style and source material
+//!   through [`AssetLookMaterials`]), unless [`XToonStyle::keeps_asset_look`] says no.
 //! - Adding, changing or removing a style updates the material of every mesh entity it
 //!   covers in the same frame's `PostUpdate`. Removing it restores a `StandardMaterial`
 //!   the entity had before (e.g. from glTF).
