@@ -724,3 +724,45 @@ fn light_colour_ambient_and_fog_act_as_in_bevy() {
         "Bevy's linear fog at distance {distance:.2}: {styled_pixel:?}, predicted {expected:?}"
     );
 }
+
+#[test]
+fn occlusion_darkens_n_dot_l_before_the_look_up() {
+    let Some(mut renderer) = renderer("occlusion_darkens_n_dot_l_before_the_look_up") else {
+        return;
+    };
+    let target = renderer.add_render_target(SIZE, SIZE);
+    spawn_camera(&mut renderer, &target, Vec3::new(0.0, 0.0, 3.0));
+    spawn_sun(&mut renderer, Vec3::Z, Color::WHITE);
+    let band_colours = [20u8, 90, 160, 250];
+    let bands = ramp(&band_colours.map(|c| [c, c, c, 255]));
+    let bands = add(&mut renderer, bands);
+    // Red channel: no occlusion on the left, 40 % of the light on the right (glTF keeps
+    // occlusion in red; the other channels are roughness and metal, ignored).
+    let occlusion = texture(
+        2,
+        1,
+        &[[255, 7, 200, 255], [102, 7, 200, 255]],
+        TextureFormat::Rgba8Unorm,
+    );
+    let occlusion = add(&mut renderer, occlusion);
+    spawn_styled_quad(
+        &mut renderer,
+        quad(1.0),
+        StandardMaterial {
+            occlusion_texture: Some(occlusion),
+            ..default()
+        },
+        &bands,
+        Vec3::ZERO,
+    );
+    let frame = settle_and_capture(&mut renderer, &target);
+    // Facing the light, n·l = 1: band 3 unoccluded, 0.4 × 1 = 0.4 (band 1) occluded.
+    for (fx, n_dot_l) in [(0.3, 1.0f32), (0.7, 102.0 / 255.0)] {
+        let expected = band_colours[((n_dot_l * 4.0) as usize).min(3)];
+        let pixel = centre(&frame, fx, 0.5);
+        assert!(
+            close(pixel, [expected; 3], 3),
+            "occlusion {n_dot_l:.2}: {pixel:?}, predicted band colour {expected}"
+        );
+    }
+}
