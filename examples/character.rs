@@ -15,7 +15,9 @@
 use bevy::prelude::*;
 use bevy_xtoon::style::StyleRegistry;
 use xtoon_dev::scene::{GltfScene, SceneAnimation, SceneClip, SceneClips, SceneFile, ScenePlugin};
-use xtoon_dev::showcase::{CameraStart, ExampleArgs, run_example, spawn_sun};
+use xtoon_dev::showcase::{
+    CameraStart, ExampleArgs, digit_choice, run_example, spawn_sun, stepped_choice,
+};
 
 const FOX: &str = "models/Fox.glb";
 /// The clip it starts with, which a screenshot holds at [`SCREENSHOT_TIME`].
@@ -89,29 +91,11 @@ fn keys(
     registry: Res<StyleRegistry>,
     mut choice: ResMut<StyleChoice>,
 ) {
-    let count = registry.presets().len().max(1);
-    if keyboard.just_pressed(KeyCode::ArrowRight) {
-        choice.0 = (choice.0 + 1) % count;
-    }
-    if keyboard.just_pressed(KeyCode::ArrowLeft) {
-        choice.0 = (choice.0 + count - 1) % count;
-    }
-    let digits = [
-        KeyCode::Digit1,
-        KeyCode::Digit2,
-        KeyCode::Digit3,
-        KeyCode::Digit4,
-        KeyCode::Digit5,
-        KeyCode::Digit6,
-        KeyCode::Digit7,
-        KeyCode::Digit8,
-        KeyCode::Digit9,
-        KeyCode::Digit0,
-    ];
-    for (i, key) in digits.iter().enumerate() {
-        if keyboard.just_pressed(*key) && i < count {
-            choice.0 = i;
-        }
+    let count = registry.presets().len();
+    if let Some(picked) =
+        digit_choice(&keyboard, count).or_else(|| stepped_choice(&keyboard, choice.0, count))
+    {
+        choice.0 = picked;
     }
 }
 

@@ -14,7 +14,10 @@
 use bevy::prelude::*;
 use bevy_xtoon::geometry::shapes;
 use bevy_xtoon::style::{DebugQuantity, GeometryDebugView, StylePreset, StyleRegistry};
-use xtoon_dev::showcase::{CameraStart, ExampleArgs, mesh_from_triangles, run_example, spawn_sun};
+use xtoon_dev::showcase::{
+    CameraStart, ExampleArgs, digit_choice, mesh_from_triangles, run_example, spawn_sun,
+    stepped_choice,
+};
 
 const HELP: &str = "G: grid of all styles / one style on three shapes\n\
                     <- -> or 1-9, 0: style (single mode)\n\
@@ -78,36 +81,18 @@ fn keys(
     mut gallery: ResMut<Gallery>,
 ) {
     let count = single_mode_presets(&registry).len().max(1);
-    let digits = [
-        KeyCode::Digit1,
-        KeyCode::Digit2,
-        KeyCode::Digit3,
-        KeyCode::Digit4,
-        KeyCode::Digit5,
-        KeyCode::Digit6,
-        KeyCode::Digit7,
-        KeyCode::Digit8,
-        KeyCode::Digit9,
-        KeyCode::Digit0,
-    ];
     if keyboard.just_pressed(KeyCode::KeyG) {
         gallery.single = !gallery.single;
         gallery.dirty = true;
     }
-    if keyboard.just_pressed(KeyCode::ArrowRight) {
-        gallery.style = (gallery.style + 1) % count;
+    if let Some(picked) = stepped_choice(&keyboard, gallery.style, count) {
+        gallery.style = picked;
         gallery.dirty = true;
     }
-    if keyboard.just_pressed(KeyCode::ArrowLeft) {
-        gallery.style = (gallery.style + count - 1) % count;
+    if let Some(picked) = digit_choice(&keyboard, count) {
+        gallery.style = picked;
+        gallery.single = true;
         gallery.dirty = true;
-    }
-    for (i, key) in digits.iter().enumerate() {
-        if keyboard.just_pressed(*key) && i < count {
-            gallery.style = i;
-            gallery.single = true;
-            gallery.dirty = true;
-        }
     }
     if keyboard.just_pressed(KeyCode::KeyD) {
         gallery.debug = match gallery.debug {

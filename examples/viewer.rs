@@ -21,6 +21,7 @@ use bevy_xtoon::style::StyleRegistry;
 use xtoon_dev::scene::{GltfScene, SceneAnimation, SceneClip, SceneFile, ScenePlugin, is_gltf};
 use xtoon_dev::showcase::{
     CameraStart, ExampleArgs, load_mesh_file, mesh_from_triangles, run_example_with, spawn_sun,
+    stepped_choice,
 };
 
 /// Where a screenshot holds the scene's first animation.
@@ -121,12 +122,8 @@ fn keys(
     registry: Res<StyleRegistry>,
     mut viewer: ResMut<Viewer>,
 ) {
-    let count = registry.presets().len().max(1);
-    if keyboard.just_pressed(KeyCode::ArrowRight) {
-        viewer.style = (viewer.style + 1) % count;
-    }
-    if keyboard.just_pressed(KeyCode::ArrowLeft) {
-        viewer.style = (viewer.style + count - 1) % count;
+    if let Some(picked) = stepped_choice(&keyboard, viewer.style, registry.presets().len()) {
+        viewer.style = picked;
     }
     if keyboard.just_pressed(KeyCode::Space) {
         viewer.cycling = !viewer.cycling;

@@ -37,23 +37,38 @@ fn material(app: &App, handle: &Handle<XToonMaterial>) -> XToonMaterial {
         .clone()
 }
 
-#[test]
-fn a_thousand_entities_of_one_asset_share_one_dressed_material() {
-    let mut app = app_with_standard_materials();
-    let mesh = quad_mesh(&mut app);
+/// An orange `StandardMaterial` with a base colour texture (and `extra` fields), as a
+/// textured asset's: the texture and the material.
+fn add_textured_material(
+    app: &mut App,
+    extra: StandardMaterial,
+) -> (Handle<Image>, Handle<StandardMaterial>) {
     let texture = app
         .world_mut()
         .resource_mut::<Assets<Image>>()
         .add(Image::default());
-    let fur = app
+    let material = app
         .world_mut()
         .resource_mut::<Assets<StandardMaterial>>()
         .add(StandardMaterial {
             base_color: Color::linear_rgb(0.8, 0.4, 0.1),
             base_color_texture: Some(texture.clone()),
+            ..extra
+        });
+    (texture, material)
+}
+
+#[test]
+fn a_thousand_entities_of_one_asset_share_one_dressed_material() {
+    let mut app = app_with_standard_materials();
+    let mesh = quad_mesh(&mut app);
+    let (texture, fur) = add_textured_material(
+        &mut app,
+        StandardMaterial {
             emissive: LinearRgba::rgb(0.0, 0.2, 0.0),
             ..default()
-        });
+        },
+    );
     let tint = Color::linear_rgb(0.5, 1.0, 1.0);
     let mut meshes = Vec::new();
     for _ in 0..1000 {
@@ -191,18 +206,7 @@ fn dressed_materials_follow_their_source_and_removal_restores_it() {
 fn the_debug_view_shows_its_quantity_unmixed_with_the_asset() {
     let mut app = app_with_standard_materials();
     let mesh = quad_mesh(&mut app);
-    let texture = app
-        .world_mut()
-        .resource_mut::<Assets<Image>>()
-        .add(Image::default());
-    let own = app
-        .world_mut()
-        .resource_mut::<Assets<StandardMaterial>>()
-        .add(StandardMaterial {
-            base_color: Color::linear_rgb(0.8, 0.4, 0.1),
-            base_color_texture: Some(texture),
-            ..default()
-        });
+    let (_, own) = add_textured_material(&mut app, StandardMaterial::default());
     let entity = app
         .world_mut()
         .spawn((

@@ -6,56 +6,16 @@
 #[path = "../../xtoon_geometry/tests/shared_meshes/mod.rs"]
 mod shared_meshes;
 
+mod support;
+
 use shared_meshes::{SHARED_MESHES, shared_meshes_dir};
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
+use support::{TempDir, stderr, stdout, xtoon};
 
 use bevy_xtoon::geometry::shapes;
 use glam::Vec3;
-
-fn xtoon<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_xtoon"))
-        .args(args)
-        .output()
-        .expect("run the xtoon binary")
-}
-
-fn stdout(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stdout).into_owned()
-}
-
-fn stderr(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr).into_owned()
-}
-
-/// A fresh directory for one test.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!("xtoon-cli-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("create temp dir");
-        Self(dir)
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-
-    fn write(&self, name: &str, bytes: &[u8]) -> PathBuf {
-        let path = self.path(name);
-        std::fs::write(&path, bytes).expect("write temp file");
-        path
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 fn obj_text(positions: &[Vec3], indices: &[u32]) -> String {
     let mut text = String::from("# written by the cli test\n");

@@ -8,25 +8,17 @@
 
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use image::RgbaImage;
+
+mod support;
+
+use support::{TempDir, stderr, xtoon};
 
 const SIDE: u32 = 256;
 
 /// A channel differing from the background by more than this (of 255) is the model's.
 const BACKGROUND_TOLERANCE: u8 = 12;
-
-fn xtoon<S: AsRef<OsStr>>(args: &[S]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_xtoon"))
-        .args(args)
-        .output()
-        .expect("run the xtoon binary")
-}
-
-fn stderr(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr).into_owned()
-}
 
 /// `$XTOON_GLTF/<name>`, or `None` (with a note) when the variable is unset.
 fn shared_gltf(name: &str, test: &str) -> Option<PathBuf> {
@@ -36,28 +28,6 @@ fn shared_gltf(name: &str, test: &str) -> Option<PathBuf> {
             eprintln!("note: XTOON_GLTF is not set; skipping {test}");
             None
         }
-    }
-}
-
-/// A fresh directory for one test.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!("xtoon-gltf-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("create temp dir");
-        Self(dir)
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
     }
 }
 

@@ -233,6 +233,44 @@ fn orbit_camera(
     }
 }
 
+/// The examples' style keys, ←/→: `current` stepped through `count` choices (wrapping);
+/// `None` when neither was pressed.
+pub fn stepped_choice(
+    keyboard: &ButtonInput<KeyCode>,
+    current: usize,
+    count: usize,
+) -> Option<usize> {
+    let count = count.max(1);
+    if keyboard.just_pressed(KeyCode::ArrowRight) {
+        Some((current + 1) % count)
+    } else if keyboard.just_pressed(KeyCode::ArrowLeft) {
+        Some((current + count - 1) % count)
+    } else {
+        None
+    }
+}
+
+/// The examples' style keys, 1–9 and 0: the first ten of `count` choices; `None` when none
+/// of them was pressed.
+pub fn digit_choice(keyboard: &ButtonInput<KeyCode>, count: usize) -> Option<usize> {
+    const DIGITS: [KeyCode; 10] = [
+        KeyCode::Digit1,
+        KeyCode::Digit2,
+        KeyCode::Digit3,
+        KeyCode::Digit4,
+        KeyCode::Digit5,
+        KeyCode::Digit6,
+        KeyCode::Digit7,
+        KeyCode::Digit8,
+        KeyCode::Digit9,
+        KeyCode::Digit0,
+    ];
+    DIGITS
+        .iter()
+        .take(count)
+        .position(|key| keyboard.just_pressed(*key))
+}
+
 /// The light every example scene uses: a shadow-casting sun from the upper left front.
 pub fn spawn_sun(commands: &mut Commands) {
     commands.spawn((
