@@ -10,6 +10,7 @@
 pub mod analysis;
 mod background;
 pub mod gltf;
+pub mod ink;
 pub mod material;
 pub mod plugin;
 pub mod prelude;

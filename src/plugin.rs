@@ -43,6 +43,11 @@ use crate::analysis::{
 };
 use crate::geometry::{CurvatureMethod, CurvatureNormalization, SaliencyMode, SaliencyOptions};
 use crate::gltf::has_xtoon_attributes;
+use crate::ink::material::InkLineMaterialPlugin;
+use crate::ink::{
+    InkLineAssets, InkLines, InkOwners, NoInkLines, build_ink_line_meshes, follow_owner_animation,
+    sync_ink_lines,
+};
 use crate::material::{XToonMaterial, XToonMaterialPlugin};
 use crate::style::{
     AssetLookMaterials, DebugQuantity, DepthScale, StyleMaterials, StyleRegistry, TonePattern,
@@ -58,6 +63,9 @@ pub enum XToonSystems {
     /// Style components → materials and analysis registrations (every registered style's
     /// collector, then the resolution over the hierarchy).
     Styles,
+    /// Ink lines: their parts, meshes and materials (after the styles, whose materials say
+    /// whether a mesh blends; before the analysis, which weighted lines ask for curvature).
+    Ink,
     /// Mesh snapshots, analysis tasks and attribute inserts.
     Analysis,
 }
@@ -179,6 +187,9 @@ impl Plugin for XToonPlugin {
         } else if !app.world().contains_resource::<Assets<XToonMaterial>>() {
             app.init_asset::<XToonMaterial>();
         }
+        if !app.is_plugin_added::<InkLineMaterialPlugin>() {
+            app.add_plugins(InkLineMaterialPlugin);
+        }
         if !app.is_plugin_added::<ToneVolumePlugin>() {
             app.add_plugins(ToneVolumePlugin);
         }
@@ -199,6 +210,10 @@ impl Plugin for XToonPlugin {
             .init_resource::<ToneVolumeLibrary>()
             .init_resource::<StyleRegistry>()
             .init_resource::<XToonScaleFactor>()
+            .init_resource::<InkLineAssets>()
+            .init_resource::<InkOwners>()
+            .register_type::<InkLines>()
+            .register_type::<NoInkLines>()
             .add_message::<MeshAnalysisMessage>()
             .add_message::<RequestMeshAnalysis>()
             .register_type::<TonePattern>()
@@ -206,7 +221,11 @@ impl Plugin for XToonPlugin {
             .register_type::<DebugQuantity>()
             .configure_sets(
                 PostUpdate,
-                (XToonSystems::Styles, XToonSystems::Analysis)
+                (
+                    XToonSystems::Styles,
+                    XToonSystems::Ink,
+                    XToonSystems::Analysis,
+                )
                     .chain()
                     .before(AssetEventSystems),
             )
@@ -227,6 +246,13 @@ impl Plugin for XToonPlugin {
                         finish_tone_volumes.run_if(tone_volumes_building),
                     )
                         .in_set(XToonSystems::Styles),
+                    (
+                        sync_ink_lines,
+                        build_ink_line_meshes,
+                        follow_owner_animation,
+                    )
+                        .chain()
+                        .in_set(XToonSystems::Ink),
                     run_analysis.in_set(XToonSystems::Analysis),
                 ),
             );

@@ -5,6 +5,7 @@ pub use crate::analysis::{
     RequestMeshAnalysis,
 };
 pub use crate::gltf::{GltfXToonAttributes, xtoon_gltf_plugin};
+pub use crate::ink::{CurvatureWeight, InkLines, NoInkLines};
 pub use crate::material::{XToonMaterial, XToonMaterialPlugin};
 pub use crate::plugin::{XToonPlugin, XToonSystems};
 pub use crate::style::{

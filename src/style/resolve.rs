@@ -9,6 +9,7 @@ use super::{
     AppliedStyle, AssetLookMaterials, StashedStandardMaterial, StyleMaterials, StyleSources,
 };
 use crate::analysis::{GeometryNeeds, MeshAnalysisRegistry};
+use crate::ink::InkLinePart;
 use crate::material::XToonMaterial;
 
 /// Removal readers, bundled to keep the system's parameter list short.
@@ -92,12 +93,12 @@ type MeshEntityItem = (
 pub(crate) fn sync_styles(
     mut commands: Commands,
     changed_styles: Query<Entity, Changed<StyleSources>>,
-    changed_meshes: Query<Entity, MeshOrParentChanged>,
+    changed_meshes: Query<Entity, (MeshOrParentChanged, Without<InkLinePart>)>,
     mut removals: StyleRemovals,
     styles: Query<&StyleSources>,
     parents: Query<&ChildOf>,
     children: Query<&Children>,
-    mesh_entities: Query<MeshEntityItem>,
+    mesh_entities: Query<MeshEntityItem, Without<InkLinePart>>,
     styled: Query<(), With<AppliedStyle>>,
     mut assets: StyleAssets,
 ) {

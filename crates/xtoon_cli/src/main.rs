@@ -298,6 +298,13 @@ struct RenderArgs {
     /// looping clip) [default: 0]
     #[arg(long, value_name = "SECONDS", value_parser = parse_time)]
     time: Option<f32>,
+    /// Ink lines (silhouettes, creases, boundaries) [default: on, but for the debug-* and
+    /// out-focus styles]
+    #[arg(long, overrides_with = "no_lines")]
+    lines: bool,
+    /// No ink lines
+    #[arg(long, overrides_with = "lines")]
+    no_lines: bool,
 }
 
 /// A finite, non-negative number of seconds.
@@ -525,11 +532,12 @@ fn presets(args: PresetsArgs) -> Result<(), CliError> {
 }
 
 /// `xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]
-/// [--animation <NAME> [--time <SECONDS>]]`.
+/// [--animation <NAME> [--time <SECONDS>]] [--lines | --no-lines]`.
 fn render(args: RenderArgs) -> Result<(), CliError> {
+    use bevy_xtoon::ink::InkLines;
     use xtoon_cli::render::{RENDER_EYE, render_mesh_file, render_scene_file};
     use xtoon_dev::scene::{SceneAnimation, SceneClip, is_gltf};
-    use xtoon_dev::showcase::style_preset;
+    use xtoon_dev::showcase::{inked_by_default, style_preset};
     let mesh = args.mesh.ok_or_else(|| usage("render needs a mesh file"))?;
     let style = args.style.ok_or_else(|| usage("render needs --style"))?;
     let out = args.out.ok_or_else(|| usage("render needs --out <PNG>"))?;
@@ -549,10 +557,18 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     }
     let eye = args.eye.unwrap_or(RENDER_EYE);
     let volume = args.volume.as_deref();
+    let inked = match (args.lines, args.no_lines) {
+        (true, _) => true,
+        (_, true) => false,
+        _ => inked_by_default(style.name()),
+    };
+    let lines = inked.then(InkLines::default);
     let rendered = if scene {
-        render_scene_file(&mesh, &style, &out, args.size, volume, eye, animation)
+        render_scene_file(
+            &mesh, &style, &out, args.size, volume, eye, animation, lines,
+        )
     } else {
-        render_mesh_file(&mesh, &style, &out, args.size, volume, eye)
+        render_mesh_file(&mesh, &style, &out, args.size, volume, eye, lines)
     };
     rendered.map_err(CliError::Other)?;
     eprintln!("xtoon: wrote {}", out.display());

@@ -53,8 +53,16 @@ fn grey_ramp_along_z() -> Image {
 
 fn render(mesh: &Mesh, preset: &str, volume: Option<Image>, out: &Path) -> Vec<[u8; 4]> {
     let style = style_preset(preset).unwrap_or_else(|e| panic!("{e}"));
-    render_styled_mesh(mesh.clone(), &style, volume, UVec2::splat(SIDE), EYE, out)
-        .unwrap_or_else(|e| panic!("{preset}: {e}"));
+    render_styled_mesh(
+        mesh.clone(),
+        &style,
+        volume,
+        UVec2::splat(SIDE),
+        EYE,
+        None,
+        out,
+    )
+    .unwrap_or_else(|e| panic!("{preset}: {e}"));
     let picture = image::open(out)
         .unwrap_or_else(|e| panic!("{}: {e}", out.display()))
         .to_rgba8();

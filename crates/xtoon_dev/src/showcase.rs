@@ -19,6 +19,7 @@ use bevy_xtoon::analysis::MeshAnalysisRegistry;
 use bevy_xtoon::geometry::SurfaceMesh;
 use bevy_xtoon::geometry::shapes::{self, MeshData};
 use bevy_xtoon::gltf::xtoon_gltf_plugin;
+use bevy_xtoon::ink::{InkLineAssets, InkLines, NoInkLines};
 use bevy_xtoon::material::XToonMaterial;
 use bevy_xtoon::style::{
     AppliedStyle, StylePreset, StyleRegistry, StyleSources, ToneVolumeLibrary,
@@ -98,6 +99,9 @@ pub struct ExampleArgs {
     pub screenshot: Option<PathBuf>,
     /// `--size WxH` of the screenshot (default 960×540).
     pub size: UVec2,
+    /// Ink lines on every styled entity ([`InkStyledEntities`]): on unless `--no-lines`
+    /// (`--lines` turns them back on).
+    pub lines: bool,
     /// Remaining positional arguments (e.g. a mesh path).
     pub positional: Vec<String>,
 }
@@ -118,6 +122,7 @@ impl ExampleArgs {
     pub fn parse(args: impl IntoIterator<Item = String>) -> Result<Self, String> {
         let mut out = ExampleArgs {
             size: UVec2::new(960, 540),
+            lines: true,
             ..default()
         };
         let mut it = args.into_iter();
@@ -127,6 +132,8 @@ impl ExampleArgs {
                     out.screenshot = Some(it.next().ok_or("--screenshot needs a PNG path")?.into())
                 }
                 "--size" => out.size = parse_size(&it.next().ok_or("--size needs WxH")?)?,
+                "--lines" => out.lines = true,
+                "--no-lines" => out.lines = false,
                 other if other.starts_with("--") => return Err(format!("unknown option {other}")),
                 other => out.positional.push(other.to_string()),
             }
@@ -147,6 +154,43 @@ pub fn parse_size(text: &str) -> Result<UVec2, String> {
             .ok_or_else(|| format!("size `{text}`: each side must be 16 to 8192 pixels"))
     };
     Ok(UVec2::new(parse(w)?, parse(h)?))
+}
+
+/// Whether `xtoon render` and the pictures ink a style preset unless told otherwise: every
+/// style a manga artist would ink, not the debug views (which show data) or out-focus (whose
+/// blended meshes take no lines).
+pub fn inked_by_default(preset: &str) -> bool {
+    !(preset.starts_with("debug-") || preset.starts_with("out-focus"))
+}
+
+/// Gives every styled entity (anything with a style component) `InkLines` of this value as
+/// it appears, unless it has its own or [`NoInkLines`]: the examples' `--lines`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct InkStyledEntities(pub InkLines);
+
+impl Plugin for InkStyledEntities {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(LinesForStyled(self.0)).add_systems(
+            PostUpdate,
+            ink_new_styled_entities.before(bevy_xtoon::plugin::XToonSystems::Styles),
+        );
+    }
+}
+
+#[derive(Resource)]
+struct LinesForStyled(InkLines);
+
+/// Styled entities that appeared and decide nothing about lines yet.
+type NewUninked = (Added<StyleSources>, Without<InkLines>, Without<NoInkLines>);
+
+fn ink_new_styled_entities(
+    mut commands: Commands,
+    lines: Res<LinesForStyled>,
+    styled: Query<Entity, NewUninked>,
+) {
+    for entity in &styled {
+        commands.entity(entity).insert(lines.0);
+    }
 }
 
 /// Where the example's camera starts.
@@ -354,7 +398,10 @@ pub fn render_still_with(
         renderer.update();
         let world = renderer.world_mut();
         let in_flight = world.resource::<MeshAnalysisRegistry>().in_flight();
-        let building = world.resource::<ToneVolumeLibrary>().is_building();
+        let building = world.resource::<ToneVolumeLibrary>().is_building()
+            || world
+                .get_resource::<InkLineAssets>()
+                .is_some_and(InkLineAssets::is_building);
         let unstyled = unstyled_meshes(world);
         let scenes_ready = scene::scenes_ready(world).map_err(StillError::Scene)?;
         idle_frames = if scenes_ready
@@ -466,6 +513,13 @@ pub fn run_example_with(
     camera: CameraStart,
     setup: impl FnOnce(&mut App),
 ) {
+    let lines = args.lines;
+    let setup = move |app: &mut App| {
+        setup(app);
+        if lines {
+            app.add_plugins(InkStyledEntities::default());
+        }
+    };
     if let Some(path) = &args.screenshot {
         match render_still_with(plugins, args.size, camera, path, setup) {
             Ok(()) => println!("{title}: wrote {}", path.display()),

@@ -23,6 +23,7 @@ pub mod compare;
 mod curvature;
 #[cfg(feature = "io")]
 pub mod io;
+mod lines;
 mod mesh;
 mod normalize;
 mod quantity;
@@ -30,6 +31,7 @@ mod saliency;
 pub mod shapes;
 
 pub use curvature::{Curvature, CurvatureMethod};
+pub use lines::{FeatureEdgeOptions, feature_edges, outline_normals};
 pub use mesh::{GeometryError, SurfaceMesh, WeldOptions};
 pub use normalize::{CurvatureNormalization, normalize_curvature};
 pub use quantity::{

@@ -19,10 +19,13 @@ use bevy::prelude::*;
 use image::{Rgba, RgbaImage};
 
 use bevy_xtoon::geometry::shapes;
+use bevy_xtoon::ink::InkLines;
 use bevy_xtoon::style::StylePreset;
 
 use crate::render::render_styled_mesh;
-use xtoon_dev::showcase::{StillError, mesh_from_triangles, normalized_positions, style_presets};
+use xtoon_dev::showcase::{
+    StillError, inked_by_default, mesh_from_triangles, normalized_positions, style_presets,
+};
 
 /// Side of each picture in pixels.
 pub const PICTURE_SIDE: u32 = 320;
@@ -63,6 +66,7 @@ pub fn render_style_picture(
         None,
         size,
         CAMERA_EYE,
+        inked_by_default(style.name()).then(InkLines::default),
         out,
     )
 }
