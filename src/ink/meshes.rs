@@ -116,7 +116,7 @@ pub fn build_ink_meshes(
 
     let mut hull = Mesh::new(
         PrimitiveTopology::TriangleList,
-        RenderAssetUsages::RENDER_WORLD,
+        RenderAssetUsages::default(),
     );
     hull.insert_attribute(Mesh::ATTRIBUTE_POSITION, source.positions.clone());
     hull.insert_attribute(
@@ -169,7 +169,7 @@ fn edge_quads(source: &InkSource, edges: &[[u32; 2]]) -> Mesh {
     }
     let mut mesh = Mesh::new(
         PrimitiveTopology::TriangleList,
-        RenderAssetUsages::RENDER_WORLD,
+        RenderAssetUsages::default(),
     );
     mesh.insert_attribute(Mesh::ATTRIBUTE_POSITION, positions);
     mesh.insert_attribute(ATTRIBUTE_INK, ink);

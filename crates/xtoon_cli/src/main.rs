@@ -298,13 +298,29 @@ struct RenderArgs {
     /// looping clip) [default: 0]
     #[arg(long, value_name = "SECONDS", value_parser = parse_time)]
     time: Option<f32>,
-    /// Ink lines (silhouettes, creases, boundaries) [default: on, but for the debug-* and
-    /// out-focus styles]
-    #[arg(long, overrides_with = "no_lines")]
-    lines: bool,
+    /// Ink lines (silhouettes, creases, boundaries); `--lines=curvature` weights their width
+    /// by curvature [default: plain lines, but none for the debug-* and out-focus styles]
+    #[arg(
+        long,
+        value_name = "WEIGHT",
+        num_args = 0..=1,
+        require_equals = true,
+        default_missing_value = "plain",
+        overrides_with = "no_lines"
+    )]
+    lines: Option<LineWeight>,
     /// No ink lines
     #[arg(long, overrides_with = "lines")]
     no_lines: bool,
+}
+
+/// How `xtoon render --lines` sets the line width.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum LineWeight {
+    /// One width everywhere (`InkLines::default()`).
+    Plain,
+    /// Thicker where the surface bends (`InkLines::curvature_weighted()`).
+    Curvature,
 }
 
 /// A finite, non-negative number of seconds.
@@ -532,7 +548,7 @@ fn presets(args: PresetsArgs) -> Result<(), CliError> {
 }
 
 /// `xtoon render <MESH> --style <STYLE> --out <PNG> [--size WxH] [--volume <FILE>]
-/// [--animation <NAME> [--time <SECONDS>]] [--lines | --no-lines]`.
+/// [--animation <NAME> [--time <SECONDS>]] [--lines[=plain|curvature] | --no-lines]`.
 fn render(args: RenderArgs) -> Result<(), CliError> {
     use bevy_xtoon::ink::InkLines;
     use xtoon_cli::render::{RENDER_EYE, render_mesh_file, render_scene_file};
@@ -557,12 +573,12 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     }
     let eye = args.eye.unwrap_or(RENDER_EYE);
     let volume = args.volume.as_deref();
-    let inked = match (args.lines, args.no_lines) {
-        (true, _) => true,
-        (_, true) => false,
-        _ => inked_by_default(style.name()),
+    let lines = match (args.lines, args.no_lines) {
+        (Some(LineWeight::Plain), _) => Some(InkLines::default()),
+        (Some(LineWeight::Curvature), _) => Some(InkLines::curvature_weighted()),
+        (None, true) => None,
+        (None, false) => inked_by_default(style.name()).then(InkLines::default),
     };
-    let lines = inked.then(InkLines::default);
     let rendered = if scene {
         render_scene_file(
             &mesh, &style, &out, args.size, volume, eye, animation, lines,

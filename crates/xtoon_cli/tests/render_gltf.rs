@@ -258,3 +258,62 @@ fn posing_arguments_that_do_not_apply_are_usage_errors() {
         assert!(err.contains(culprit), "{args:?} names {culprit}: {err}");
     }
 }
+
+/// Pixels as dark as the default ink (sRGB 0.06, 0.05, 0.05: about 15 of 255), which the
+/// toon ramp's darkest band (and the background) are not.
+fn ink_pixels(picture: &RgbaImage) -> usize {
+    picture
+        .pixels()
+        .filter(|p| p.0[3] > 0 && p.0[..3].iter().all(|&c| c < 32))
+        .count()
+}
+
+#[test]
+fn the_walking_fox_is_inked_with_lines_and_not_without() {
+    let test = "the_walking_fox_is_inked_with_lines_and_not_without";
+    let Some(fox) = shared_gltf("Fox.glb", test) else {
+        return;
+    };
+    let dir = TempDir::new("fox-lines");
+    let pose = ["--animation", "Walk", "--time", "0.4"];
+    let with = |extra: &str, name: &str| {
+        let mut args = pose.to_vec();
+        args.push(extra);
+        render(&fox, &dir.path(name), &args)
+    };
+    let (Some(plain), Some(weighted), Some(none)) = (
+        with("--lines", "lines.png"),
+        with("--lines=curvature", "weighted.png"),
+        with("--no-lines", "none.png"),
+    ) else {
+        return;
+    };
+    let (plain, weighted, none) = (ink_pixels(&plain), ink_pixels(&weighted), ink_pixels(&none));
+    eprintln!("ink pixels: --lines {plain}, --lines=curvature {weighted}, --no-lines {none}");
+    // The fox's own dark texture (eyes, nose, paws) counts in all three; its outline, a
+    // few hundred pixels long in a 256-pixel frame, only with lines.
+    assert!(
+        plain >= none + 400,
+        "{plain} ink-dark pixels with --lines, {none} without"
+    );
+    assert!(
+        weighted >= none + 300,
+        "{weighted} ink-dark pixels with --lines=curvature, {none} without"
+    );
+}
+
+#[test]
+fn a_bad_lines_value_is_a_usage_error() {
+    let run = xtoon(&[
+        "render",
+        "mesh.obj",
+        "--style",
+        "toon",
+        "--out",
+        "x.png",
+        "--lines=thick",
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+    let err = stderr(&run);
+    assert!(err.contains("--lines") && err.contains("thick"), "{err}");
+}
