@@ -21,6 +21,7 @@ const OBJECTS: usize = 100;
 const WIDTH: u32 = 1280;
 const HEIGHT: u32 = 720;
 
+/// What a frame shows; the discriminant is the slot of its time in a round.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 enum Shown {
     Empty,
@@ -31,7 +32,7 @@ enum Shown {
 #[derive(Component)]
 struct Object;
 
-fn build_scene(renderer: &mut HeadlessRenderer) {
+fn build_scene(renderer: &mut HeadlessRenderer) -> Handle<Image> {
     let target = renderer.add_render_target(WIDTH, HEIGHT);
     let world = renderer.world_mut();
     let mut meshes = world.resource_mut::<Assets<Mesh>>();
@@ -71,7 +72,7 @@ fn build_scene(renderer: &mut HeadlessRenderer) {
         HeadlessRenderer::target(&target),
         Tonemapping::None,
         Msaa::Off,
-        Transform::from_xyz(0.0, 6.0, 7.5).looking_at(Vec3::ZERO, Vec3::Y),
+        View::Oblique.transform(),
     ));
     // Styles, tone volumes and ink meshes are built in the background.
     let start = Instant::now();
@@ -98,6 +99,7 @@ fn build_scene(renderer: &mut HeadlessRenderer) {
             "the scene never became ready"
         );
     }
+    target
 }
 
 fn show(renderer: &mut HeadlessRenderer, shown: Shown) {
@@ -145,7 +147,16 @@ fn ink_line_frame_time(c: &mut Criterion) {
         }
     };
     eprintln!("ink-line benchmark on {}", renderer.adapter_name());
-    build_scene(&mut renderer);
+    let target = build_scene(&mut renderer);
+    // XTOON_SAVE_FRAMES=DIR saves the scene with lines, to see what is measured.
+    if let Some(dir) = std::env::var_os("XTOON_SAVE_FRAMES") {
+        show(&mut renderer, Shown::Lines);
+        let path = std::path::Path::new(&dir).join("ink_lines_bench.png");
+        match renderer.capture(&target).map(|frame| frame.save_png(&path)) {
+            Ok(Ok(())) => eprintln!("saved {}", path.display()),
+            Ok(Err(error)) | Err(error) => eprintln!("could not save the frame: {error}"),
+        }
+    }
 
     let mut group = c.benchmark_group(format!("frame_{OBJECTS}_styled_{WIDTH}x{HEIGHT}"));
     group.sample_size(20);
@@ -157,18 +168,58 @@ fn ink_line_frame_time(c: &mut Criterion) {
     }
     group.finish();
 
-    let rounds = 8;
+    for view in [View::Oblique, View::TopDown] {
+        view.apply(&mut renderer);
+        interleaved(&mut renderer, view);
+    }
+}
+
+/// Where the camera looks from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum View {
+    /// The criterion view: the grid seen at an angle, rows hiding one another.
+    Oblique,
+    /// Straight down on the grid: no mesh hides another.
+    TopDown,
+}
+
+impl View {
+    fn transform(self) -> Transform {
+        match self {
+            View::Oblique => Transform::from_xyz(0.0, 6.0, 7.5).looking_at(Vec3::ZERO, Vec3::Y),
+            View::TopDown => Transform::from_xyz(0.0, 12.0, 0.0).looking_at(Vec3::ZERO, -Vec3::Z),
+        }
+    }
+
+    fn apply(self, renderer: &mut HeadlessRenderer) {
+        let world = renderer.world_mut();
+        for mut transform in world
+            .query_filtered::<&mut Transform, With<Camera3d>>()
+            .iter_mut(world)
+        {
+            *transform = self.transform();
+        }
+    }
+}
+
+/// Interleaved rounds of the empty frame and the frames without and with lines (the last
+/// two in alternating order, so neither always runs second); prints the medians.
+fn interleaved(renderer: &mut HeadlessRenderer, view: View) {
+    let rounds = 16;
     let mut extra = Vec::new();
     let mut over_shading = Vec::new();
     let mut totals = [Duration::ZERO; 3];
-    for _ in 0..rounds {
+    for round_index in 0..rounds {
         let mut round = [0.0f64; 3];
-        for (slot, shown) in [Shown::Empty, Shown::NoLines, Shown::Lines]
-            .into_iter()
-            .enumerate()
-        {
-            show(&mut renderer, shown);
-            let frame = mean_frame(&mut renderer, 5);
+        let order = if round_index % 2 == 0 {
+            [Shown::Empty, Shown::NoLines, Shown::Lines]
+        } else {
+            [Shown::Empty, Shown::Lines, Shown::NoLines]
+        };
+        for shown in order {
+            let slot = shown as usize;
+            show(renderer, shown);
+            let frame = mean_frame(renderer, 5);
             totals[slot] += frame;
             round[slot] = frame.as_secs_f64();
         }
@@ -176,21 +227,31 @@ fn ink_line_frame_time(c: &mut Criterion) {
         extra.push(lines - no_lines);
         over_shading.push((lines - no_lines) / (no_lines - empty).max(1e-6));
     }
-    let median = |values: &mut Vec<f64>| {
+    // Median and quartiles, so that a difference below the machine's noise shows as one.
+    let quartiles = |values: &mut Vec<f64>| {
         values.sort_by(f64::total_cmp);
-        values[values.len() / 2]
+        let at = |q: usize| values[(values.len() - 1) * q / 4];
+        (at(1), at(2), at(3))
     };
     let ms = |d: Duration| d.as_secs_f64() * 1000.0 / rounds as f64;
     eprintln!(
-        "interleaved mean frame: empty {:.1} ms, toon without lines {:.1} ms, with lines {:.1} ms",
+        "{view:?} view, interleaved mean frame: empty {:.1} ms, toon without lines {:.1} ms, \
+         with lines {:.1} ms",
         ms(totals[0]),
         ms(totals[1]),
         ms(totals[2])
     );
+    let (low, mid, high) = quartiles(&mut extra);
+    let (ratio_low, ratio, ratio_high) = quartiles(&mut over_shading);
     eprintln!(
-        "median extra for lines: {:.2} ms a frame, {:.3} of the toon shading's own cost",
-        median(&mut extra) * 1000.0,
-        median(&mut over_shading)
+        "{view:?} view, median extra for lines: {:.2} ms a frame (quartiles {:.2} to {:.2}), \
+         {:.3} of the toon shading's own cost (quartiles {:.3} to {:.3}), over {rounds} rounds",
+        mid * 1000.0,
+        low * 1000.0,
+        high * 1000.0,
+        ratio,
+        ratio_low,
+        ratio_high
     );
 }
 
