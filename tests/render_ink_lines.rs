@@ -16,6 +16,7 @@ use bevy::camera::visibility::DynamicSkinnedMeshBounds;
 use bevy::camera::{ImageRenderTarget, RenderTarget, ScalingMode};
 use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::mesh::VertexAttributeValues;
+use bevy::mesh::morph::{MeshMorphWeights, MorphAttributes};
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::prelude::*;
 use bevy::render::view::Msaa;
@@ -662,4 +663,57 @@ fn curvature_weighting_widens_lines_where_the_surface_bends() {
         end >= 1.5 * WIDTH,
         "weighted: end {end} px is not thicker than {WIDTH}"
     );
+}
+
+#[test]
+fn lines_of_a_morph_target_mesh_follow_its_weights() {
+    let test = "lines_of_a_morph_target_mesh_follow_its_weights";
+    let name = test.to_owned();
+    // One target moving every vertex by `OFFSET`; weights 0 and 1.
+    const OFFSET: Vec3 = Vec3::new(-0.5, -0.4, 0.0);
+    let Some(rings) = with_styled_renderer(test, move |renderer| {
+        let target = spawn_view(renderer, CameraSetup::default());
+        let world = renderer.world_mut();
+        let mesh = sphere_mesh();
+        let targets =
+            vec![MorphAttributes::new(OFFSET, Vec3::ZERO, Vec3::ZERO); mesh.count_vertices()];
+        let mesh = world
+            .resource_mut::<Assets<Mesh>>()
+            .add(mesh.with_morph_targets(targets));
+        let entity = world
+            .spawn((
+                Mesh3d(mesh),
+                MeshMorphWeights::Value { weights: vec![0.0] },
+                PlainToon::default(),
+                ink(),
+            ))
+            .id();
+        let mut rings = Vec::new();
+        for weight in [0.0, 1.0] {
+            *renderer
+                .world_mut()
+                .get_mut::<MeshMorphWeights>(entity)
+                .unwrap() = MeshMorphWeights::Value {
+                weights: vec![weight],
+            };
+            let frame = capture_when_ready(
+                renderer,
+                target.clone(),
+                None,
+                &format!("{name}-weight{weight}"),
+            );
+            rings.push(measure_ring(
+                &frame,
+                to_pixel(OFFSET * weight),
+                PX_PER_UNIT,
+                WIDTH,
+            ));
+        }
+        rings
+    }) else {
+        return;
+    };
+    for (weight, ring) in [0, 1].iter().zip(&rings) {
+        assert_ring(&format!("weight {weight}"), ring, WIDTH);
+    }
 }
