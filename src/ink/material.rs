@@ -13,6 +13,7 @@ use bevy::{
     shader::{ShaderDefVal, ShaderRef},
 };
 
+use crate::material::append_vertex_attributes;
 use crate::quantity::{Quantity, vertex_attribute};
 
 const SHADER_PATH: &str = "embedded://bevy_xtoon/ink/ink.wgsl";
@@ -140,16 +141,7 @@ impl Material for InkLineMaterial {
             attributes.push(curvature.at_shader_location(info.shader_location));
             defs.push(info.shader_def.into());
         }
-        let extra = layout.0.get_layout(&attributes)?;
-        match descriptor.vertex.buffers.first_mut() {
-            Some(buffer) => buffer.attributes.extend(extra.attributes),
-            None => descriptor.vertex.buffers.push(extra),
-        }
-        descriptor.vertex.shader_defs.extend(defs.iter().cloned());
-        if let Some(fragment) = descriptor.fragment.as_mut() {
-            fragment.shader_defs.extend(defs);
-        }
-        Ok(())
+        append_vertex_attributes(descriptor, layout, &attributes, defs)
     }
 }
 

@@ -215,6 +215,7 @@ impl InkMeshKey {
         self.edges.map(|(angle, boundaries)| FeatureEdgeOptions {
             crease_angle: f32::from_bits(angle).to_radians(),
             boundaries,
+            ..FeatureEdgeOptions::default()
         })
     }
 }

@@ -21,7 +21,7 @@ pub mod cpu_mirror;
 use bevy::{
     asset::{embedded_asset, io::embedded::EmbeddedAssetRegistry},
     math::{Affine2, Mat3, Vec2, Vec3, Vec4},
-    mesh::{MeshVertexAttribute, MeshVertexBufferLayoutRef, UvChannel},
+    mesh::{MeshVertexAttribute, MeshVertexBufferLayoutRef, UvChannel, VertexAttributeDescriptor},
     pbr::{MaterialPipeline, MaterialPipelineKey, MaterialPlugin, MeshPipelineKey},
     prelude::*,
     render::render_resource::{
@@ -754,22 +754,32 @@ impl Material for XToonMaterial {
                 defs.push(info.shader_def.into());
             }
         }
-        if attributes.is_empty() {
-            return Ok(());
-        }
-        // Same interleaved buffer as Bevy's own attributes, so only the extra
-        // attribute descriptors are appended.
-        let extra = layout.0.get_layout(&attributes)?;
-        match descriptor.vertex.buffers.first_mut() {
-            Some(buffer) => buffer.attributes.extend(extra.attributes),
-            None => descriptor.vertex.buffers.push(extra),
-        }
-        descriptor.vertex.shader_defs.extend(defs.iter().cloned());
-        if let Some(fragment) = descriptor.fragment.as_mut() {
-            fragment.shader_defs.extend(defs);
-        }
-        Ok(())
+        append_vertex_attributes(descriptor, layout, &attributes, defs)
     }
+}
+
+/// Adds `attributes` (at their shader locations) to a material pipeline's vertex layout and
+/// `defs` to both its shader stages. The attributes live in the same interleaved buffer as
+/// Bevy's own, so only their descriptors are appended.
+pub(crate) fn append_vertex_attributes(
+    descriptor: &mut RenderPipelineDescriptor,
+    layout: &MeshVertexBufferLayoutRef,
+    attributes: &[VertexAttributeDescriptor],
+    defs: Vec<ShaderDefVal>,
+) -> Result<(), SpecializedMeshPipelineError> {
+    if attributes.is_empty() {
+        return Ok(());
+    }
+    let extra = layout.0.get_layout(attributes)?;
+    match descriptor.vertex.buffers.first_mut() {
+        Some(buffer) => buffer.attributes.extend(extra.attributes),
+        None => descriptor.vertex.buffers.push(extra),
+    }
+    descriptor.vertex.shader_defs.extend(defs.iter().cloned());
+    if let Some(fragment) = descriptor.fragment.as_mut() {
+        fragment.shader_defs.extend(defs);
+    }
+    Ok(())
 }
 
 /// Registers [`XToonMaterial`] and embeds its shaders.

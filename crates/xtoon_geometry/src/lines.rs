@@ -30,14 +30,19 @@ pub struct FeatureEdgeOptions {
     pub crease_angle: f32,
     /// Also return boundary edges (edges of one face only: where an open surface ends).
     pub boundaries: bool,
+    /// Edges come in connected runs (edges sharing a vertex); runs of fewer edges than this
+    /// are dropped. A cube's twelve edges are one run and a rim is a long one, while the
+    /// folds of a noisy scan are mostly single edges, which would ink as specks.
+    pub min_run: usize,
 }
 
 impl Default for FeatureEdgeOptions {
-    /// Creases sharper than 40° and boundaries.
+    /// Creases sharper than 40° and boundaries, in runs of 3 edges or more.
     fn default() -> Self {
         FeatureEdgeOptions {
             crease_angle: 40f32.to_radians(),
             boundaries: true,
+            min_run: 3,
         }
     }
 }
@@ -46,8 +51,9 @@ impl Default for FeatureEdgeOptions {
 /// [`FeatureEdgeOptions::crease_angle`]; non-manifold edges (three or more faces), which
 /// are where separate sheets meet; and, if asked, boundary edges.
 ///
-/// Each welded edge appears once, as two *input* vertex indices: for each welded position,
-/// the lowest input vertex that has it. Edges of dropped (degenerate) faces do not count.
+/// Runs of connected edges shorter than [`FeatureEdgeOptions::min_run`] are left out. Each
+/// welded edge appears once, as two *input* vertex indices: for each welded position, the
+/// lowest input vertex that has it. Edges of dropped (degenerate) faces do not count.
 /// The order is deterministic: by face, then by the face's edges.
 ///
 /// Dihedral angles are measured between face normals, so a mesh whose faces are not
@@ -98,7 +104,6 @@ pub fn feature_edges(mesh: &SurfaceMesh, options: FeatureEdgeOptions) -> Vec<[u3
             }
         }
     }
-    let representative = first_input_vertex(mesh);
     let mut kept: Vec<(u32, [u32; 2])> = edges
         .into_iter()
         .filter(|(_, e)| match e.count {
@@ -106,15 +111,58 @@ pub fn feature_edges(mesh: &SurfaceMesh, options: FeatureEdgeOptions) -> Vec<[u3
             2 => e.folded,
             _ => true,
         })
-        .map(|((a, b), e)| {
-            (
-                e.order,
-                [representative[a as usize], representative[b as usize]],
-            )
-        })
+        .map(|((a, b), e)| (e.order, [a, b]))
         .collect();
     kept.sort_unstable_by_key(|(order, _)| *order);
-    kept.into_iter().map(|(_, edge)| edge).collect()
+    let mut runs = RunSizes::of(mesh.vertex_count(), kept.iter().map(|(_, edge)| *edge));
+    let representative = first_input_vertex(mesh);
+    kept.into_iter()
+        .filter(|(_, [a, _])| runs.size(*a) >= options.min_run)
+        .map(|(_, [a, b])| [representative[a as usize], representative[b as usize]])
+        .collect()
+}
+
+/// The number of edges in each connected run of edges (union–find over their vertices).
+struct RunSizes {
+    parent: Vec<u32>,
+    edges: Vec<usize>,
+}
+
+impl RunSizes {
+    fn of(vertex_count: usize, edges: impl Iterator<Item = [u32; 2]>) -> Self {
+        let mut runs = RunSizes {
+            parent: (0..vertex_count as u32).collect(),
+            edges: vec![0; vertex_count],
+        };
+        let edges: Vec<[u32; 2]> = edges.collect();
+        for &[a, b] in &edges {
+            let (ra, rb) = (runs.root(a), runs.root(b));
+            if ra != rb {
+                runs.parent[ra as usize] = rb;
+            }
+        }
+        for &[a, _] in &edges {
+            let root = runs.root(a);
+            runs.edges[root as usize] += 1;
+        }
+        runs
+    }
+
+    fn root(&mut self, mut v: u32) -> u32 {
+        while self.parent[v as usize] != v {
+            // Path halving keeps the trees flat.
+            let grandparent = self.parent[self.parent[v as usize] as usize];
+            self.parent[v as usize] = grandparent;
+            v = grandparent;
+        }
+        v
+    }
+
+    /// Edges in the run through vertex `v`.
+    fn size(&mut self, v: u32) -> usize {
+        let root = self.root(v);
+        self.edges[root as usize]
+    }
 }
 
 /// For each surface vertex, the lowest input vertex welded into it.
@@ -177,7 +225,7 @@ mod tests {
                 &mesh,
                 FeatureEdgeOptions {
                     crease_angle: degrees.to_radians(),
-                    boundaries: true,
+                    ..FeatureEdgeOptions::default()
                 },
             )
             .len()
@@ -203,7 +251,7 @@ mod tests {
     }
 
     #[test]
-    fn boundaries_are_optional_and_non_manifold_edges_always_count() {
+    fn boundaries_are_optional_and_non_manifold_edges_count() {
         // Two triangles sharing an edge in one plane: four boundary edges, no crease.
         let positions = vec![
             Vec3::new(0.0, 0.0, 0.0),
@@ -221,10 +269,59 @@ mod tests {
         };
         assert_eq!(feature_edges(&mesh, with).len(), 4);
         assert!(feature_edges(&mesh, without).is_empty());
-        // A third face on the shared edge makes it non-manifold.
+        // A third face on the shared edge makes it non-manifold: a run of one edge, kept
+        // only when single edges are asked for.
         let fin = [0, 1, 2, 2, 1, 3, 1, 2, 4];
         let mesh = SurfaceMesh::new(&positions, &fin).unwrap();
-        let edges = feature_edges(&mesh, without);
-        assert_eq!(edges, vec![[1, 2]]);
+        assert!(feature_edges(&mesh, without).is_empty());
+        let single = FeatureEdgeOptions {
+            min_run: 1,
+            ..without
+        };
+        assert_eq!(feature_edges(&mesh, single), vec![[1, 2]]);
+    }
+
+    #[test]
+    fn runs_shorter_than_the_minimum_are_dropped() {
+        // A flat 5 × 5 grid with its middle vertex pulled up into a spike: the folds around
+        // the spike are one connected run.
+        let n = 5u32;
+        let mut positions: Vec<Vec3> = (0..n * n)
+            .map(|i| Vec3::new((i % n) as f32, (i / n) as f32, 0.0))
+            .collect();
+        positions[12].z = 3.0;
+        let mut indices = Vec::new();
+        for y in 0..n - 1 {
+            for x in 0..n - 1 {
+                let v = y * n + x;
+                indices.extend([v, v + 1, v + n + 1, v, v + n + 1, v + n]);
+            }
+        }
+        let mesh = SurfaceMesh::new(&positions, &indices).unwrap();
+        let inner = FeatureEdgeOptions {
+            boundaries: false,
+            ..FeatureEdgeOptions::default()
+        };
+        let run = feature_edges(&mesh, inner).len();
+        assert!(run >= 3, "the spike's folds: {run}");
+        let longer = FeatureEdgeOptions {
+            min_run: run + 1,
+            ..inner
+        };
+        assert!(feature_edges(&mesh, longer).is_empty());
+        // A split cube's twelve edges are one run.
+        let (positions, indices) = split_cube();
+        let mesh = SurfaceMesh::new(&positions, &indices).unwrap();
+        let at = |min_run| {
+            feature_edges(
+                &mesh,
+                FeatureEdgeOptions {
+                    min_run,
+                    ..FeatureEdgeOptions::default()
+                },
+            )
+            .len()
+        };
+        assert_eq!((at(12), at(13)), (12, 0));
     }
 }

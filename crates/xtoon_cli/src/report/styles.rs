@@ -148,7 +148,8 @@ pub fn write_style_pictures(
             mesh.stem, mesh.stem
         )?;
     }
-    std::fs::write(out_dir.join("README.md"), &md)?;
+    // The Fig. 10 car section below the marker is recorded by hand.
+    super::write_report(&out_dir.join("README.md"), &md)?;
     Ok(md)
 }
 
