@@ -398,3 +398,17 @@ fn parts_of_a_skinned_mesh_share_its_skin() {
         assert!(mesh.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT).is_some());
     }
 }
+
+#[test]
+fn lines_added_to_a_scene_without_any_reach_meshes_spawned_before() {
+    let mut app = app();
+    let mesh = cube(&mut app);
+    let root = app.world_mut().spawn(Transform::default()).id();
+    let child = app.world_mut().spawn((Mesh3d(mesh), ChildOf(root))).id();
+    // Frames with no lines anywhere (the system skips its scan).
+    run_frames(&mut app, 3);
+    assert!(parts(&mut app, child).is_empty());
+    app.world_mut().entity_mut(root).insert(InkLines::default());
+    settle(&mut app);
+    assert_eq!(parts(&mut app, child).len(), 2);
+}

@@ -306,7 +306,6 @@ pub(crate) struct InkOwners(EntityHashMap<Owner>);
 
 /// Mesh entities whose lines may resolve differently.
 type OwnerChanged = Or<(
-    Added<Mesh3d>,
     Changed<Mesh3d>,
     Changed<ChildOf>,
     Changed<MeshMaterial3d<XToonMaterial>>,
@@ -379,6 +378,7 @@ pub(crate) fn sync_ink_lines(
     changed_roots: Query<Entity, RootChanged>,
     changed_meshes: Query<Entity, (OwnerChanged, Without<InkLinePart>)>,
     mut removals: InkRemovals,
+    any_lines: Query<(), With<InkLines>>,
     deciders: Query<(Option<&InkLines>, Has<NoInkLines>)>,
     parents: Query<&ChildOf>,
     children: Query<&Children>,
@@ -398,6 +398,11 @@ pub(crate) fn sync_ink_lines(
         }
     }
 
+    // Without lines anywhere nothing can need parts: skip the scan of every mesh entity
+    // (apps that never ink pay for this query only).
+    if owners.0.is_empty() && any_lines.is_empty() {
+        return;
+    }
     let mut targets: EntityHashSet = changed_meshes.iter().collect();
     for gone in removals.mesh.read() {
         targets.insert(gone);
