@@ -412,3 +412,23 @@ fn lines_added_to_a_scene_without_any_reach_meshes_spawned_before() {
     settle(&mut app);
     assert_eq!(parts(&mut app, child).len(), 2);
 }
+
+#[test]
+fn a_new_colour_keeps_the_built_ink_meshes() {
+    let mut app = app();
+    let mesh = cube(&mut app);
+    let owner = app
+        .world_mut()
+        .spawn((Mesh3d(mesh), InkLines::default()))
+        .id();
+    settle(&mut app);
+    let before = parts(&mut app, owner)[0].1.clone().expect("built");
+    app.world_mut()
+        .entity_mut(owner)
+        .insert(InkLines::default().with_color(Color::srgb(0.0, 0.0, 1.0)));
+    // The parts are new, their mesh is the one already built: no rebuild to wait for.
+    run_frames(&mut app, 2);
+    assert!(built(&mut app));
+    let after = parts(&mut app, owner);
+    assert_eq!(after[0].1.as_ref(), Some(&before));
+}

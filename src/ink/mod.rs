@@ -446,16 +446,19 @@ pub(crate) fn sync_ink_lines(
         if unchanged {
             continue;
         }
-        if let Some(owner) = owners.0.remove(&target) {
-            release(&mut assets.meshes, owner.key, target);
+        let old_key = owners.0.remove(&target).map(|owner| {
             for (_, part) in owner.parts {
                 registry.set_user(part, None);
                 if let Ok(mut part) = commands.get_entity(part) {
                     part.despawn();
                 }
             }
-        }
+            owner.key
+        });
         let Some((mesh_id, lines)) = wanted else {
+            if let Some(old_key) = old_key {
+                release(&mut assets.meshes, old_key, target);
+            }
             continue;
         };
         let key = InkMeshKey {
@@ -464,6 +467,10 @@ pub(crate) fn sync_ink_lines(
                 .crease_angle
                 .map(|angle| (angle.to_bits(), lines.boundaries)),
         };
+        // A new colour or width keeps the built meshes: released only for another key.
+        if let Some(old_key) = old_key.filter(|old| *old != key) {
+            release(&mut assets.meshes, old_key, target);
+        }
         let entry = assets.meshes.entry(key).or_insert_with(|| InkMeshEntry {
             state: InkMeshState::Waiting,
             stale: false,
