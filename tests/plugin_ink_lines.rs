@@ -432,3 +432,30 @@ fn a_new_colour_keeps_the_built_ink_meshes() {
     let after = parts(&mut app, owner);
     assert_eq!(after[0].1.as_ref(), Some(&before));
 }
+
+#[test]
+fn materials_no_owner_uses_are_dropped() {
+    let mut app = app();
+    let mesh = cube(&mut app);
+    let owner = app
+        .world_mut()
+        .spawn((Mesh3d(mesh), InkLines::default()))
+        .id();
+    settle(&mut app);
+    let count = |app: &App| app.world().resource::<Assets<InkLineMaterial>>().len();
+    // Hull and edges: two materials.
+    assert_eq!(count(&app), 2);
+    for step in 0..20 {
+        let red = step as f32 / 20.0;
+        app.world_mut()
+            .entity_mut(owner)
+            .insert(InkLines::default().with_color(Color::srgb(red, 0.0, 0.0)));
+        run_frames(&mut app, 1);
+    }
+    run_frames(&mut app, 3);
+    assert_eq!(
+        count(&app),
+        2,
+        "an animated colour keeps two materials alive"
+    );
+}

@@ -418,6 +418,7 @@ pub(crate) fn sync_ink_lines(
 
     // One warning per entity with bad settings and run.
     let mut warned = EntityHashSet::default();
+    let mut changed = false;
     for target in targets {
         let mesh = mesh_entities.get(target).ok();
         let wanted = mesh.and_then(|(mesh, ..)| {
@@ -446,6 +447,7 @@ pub(crate) fn sync_ink_lines(
         if unchanged {
             continue;
         }
+        changed = true;
         let old_key = owners.0.remove(&target).map(|owner| {
             for (_, part) in owner.parts {
                 registry.set_user(part, None);
@@ -526,6 +528,16 @@ pub(crate) fn sync_ink_lines(
             parts.push((geometry, part));
         }
         owners.0.insert(target, Owner { key, lines, parts });
+    }
+    if changed {
+        // Materials no owner uses any more go (their parts, if any are left, keep theirs), so
+        // that animating a line colour does not pile up materials.
+        let used: bevy::platform::collections::HashSet<InkMaterialKey> = owners
+            .0
+            .values()
+            .map(|owner| InkMaterialKey::of(&owner.lines))
+            .collect();
+        assets.materials.retain(|(key, _), _| used.contains(key));
     }
 }
 
