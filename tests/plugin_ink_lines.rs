@@ -31,6 +31,18 @@ fn parts(app: &mut App, owner: Entity) -> Vec<(InkGeometry, Option<Handle<Mesh>>
     found
 }
 
+/// An app with one cube under the default lines, built.
+fn lined_cube() -> (App, Entity) {
+    let mut app = app();
+    let mesh = cube(&mut app);
+    let owner = app
+        .world_mut()
+        .spawn((Mesh3d(mesh), InkLines::default()))
+        .id();
+    settle(&mut app);
+    (app, owner)
+}
+
 fn built(app: &mut App) -> bool {
     !app.world().resource::<InkLineAssets>().is_building()
 }
@@ -415,13 +427,7 @@ fn lines_added_to_a_scene_without_any_reach_meshes_spawned_before() {
 
 #[test]
 fn a_new_colour_keeps_the_built_ink_meshes() {
-    let mut app = app();
-    let mesh = cube(&mut app);
-    let owner = app
-        .world_mut()
-        .spawn((Mesh3d(mesh), InkLines::default()))
-        .id();
-    settle(&mut app);
+    let (mut app, owner) = lined_cube();
     let before = parts(&mut app, owner)[0].1.clone().expect("built");
     app.world_mut()
         .entity_mut(owner)
@@ -435,13 +441,7 @@ fn a_new_colour_keeps_the_built_ink_meshes() {
 
 #[test]
 fn materials_no_owner_uses_are_dropped() {
-    let mut app = app();
-    let mesh = cube(&mut app);
-    let owner = app
-        .world_mut()
-        .spawn((Mesh3d(mesh), InkLines::default()))
-        .id();
-    settle(&mut app);
+    let (mut app, owner) = lined_cube();
     let count = |app: &App| app.world().resource::<Assets<InkLineMaterial>>().len();
     // Hull and edges: two materials.
     assert_eq!(count(&app), 2);
