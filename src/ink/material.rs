@@ -4,7 +4,7 @@
 use bevy::{
     asset::embedded_asset,
     mesh::{MeshVertexAttribute, MeshVertexBufferLayoutRef},
-    pbr::{MaterialPipeline, MaterialPipelineKey, MaterialPlugin, MeshPipelineKey},
+    pbr::{MaterialPipeline, MaterialPipelineKey, MaterialPlugin},
     prelude::*,
     render::render_resource::{
         AsBindGroup, Face, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
@@ -13,7 +13,7 @@ use bevy::{
     shader::{ShaderDefVal, ShaderRef},
 };
 
-use crate::material::append_vertex_attributes;
+use crate::material::{append_vertex_attributes, view_cull_mode};
 use crate::quantity::{Quantity, vertex_attribute};
 
 const SHADER_PATH: &str = "embedded://bevy_xtoon/ink/ink.wgsl";
@@ -124,16 +124,15 @@ impl Material for InkLineMaterial {
         layout: &MeshVertexBufferLayoutRef,
         key: MaterialPipelineKey<Self>,
     ) -> Result<(), SpecializedMeshPipelineError> {
-        let invert = key.mesh_key.contains(MeshPipelineKey::INVERT_CULLING);
         let mut defs: Vec<ShaderDefVal> = Vec::new();
-        descriptor.primitive.cull_mode = match key.bind_group_data {
-            InkGeometry::SilhouetteHull if invert => Some(Face::Back),
+        let cull = match key.bind_group_data {
             InkGeometry::SilhouetteHull => Some(Face::Front),
             InkGeometry::FeatureEdges => {
                 defs.push("INK_EDGES".into());
                 None
             }
         };
+        descriptor.primitive.cull_mode = view_cull_mode(cull, key.mesh_key);
         let mut attributes = vec![ATTRIBUTE_INK.at_shader_location(INK_LOCATION)];
         let curvature = vertex_attribute(Quantity::Curvature);
         if layout.0.contains(curvature.id) {

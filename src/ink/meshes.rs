@@ -80,11 +80,6 @@ impl InkSource {
                 .map(<[String]>::to_vec),
         })
     }
-
-    /// Whether the copy carries the analysed curvature.
-    pub fn has_curvature(&self) -> bool {
-        self.curvature.is_some()
-    }
 }
 
 /// The ink meshes of one source mesh.

@@ -238,6 +238,16 @@ struct InkMeshEntry {
     users: EntityHashSet,
 }
 
+impl InkMeshEntry {
+    /// The built mesh that parts drawing `geometry` show.
+    fn mesh(&self, geometry: InkGeometry) -> Option<&Handle<Mesh>> {
+        match geometry {
+            InkGeometry::SilhouetteHull => self.hull.as_ref(),
+            InkGeometry::FeatureEdges => self.edges.as_ref(),
+        }
+    }
+}
+
 /// The ink meshes per source mesh and crease settings, and the line materials per setting.
 #[derive(Resource, Default)]
 pub struct InkLineAssets {
@@ -515,10 +525,7 @@ pub(crate) fn sync_ink_lines(
             if let Some(morph) = morph {
                 part.insert(morph.clone());
             }
-            if let Some(handle) = match geometry {
-                InkGeometry::SilhouetteHull => &entry.hull,
-                InkGeometry::FeatureEdges => &entry.edges,
-            } {
+            if let Some(handle) = entry.mesh(geometry) {
                 part.insert(Mesh3d(handle.clone()));
             }
             let part = part.id();
@@ -582,14 +589,10 @@ pub(crate) fn build_ink_line_meshes(
                             continue;
                         };
                         for (geometry, part) in &owner.parts {
-                            let handle = match geometry {
-                                InkGeometry::SilhouetteHull => &entry.hull,
-                                InkGeometry::FeatureEdges => &entry.edges,
-                            };
                             let Ok(mut part) = commands.get_entity(*part) else {
                                 continue;
                             };
-                            match handle {
+                            match entry.mesh(*geometry) {
                                 Some(handle) => part.try_insert(Mesh3d(handle.clone())),
                                 // A rebuild found no edges any more.
                                 None => part.try_remove::<Mesh3d>(),

@@ -724,12 +724,8 @@ impl Material for XToonMaterial {
     ) -> Result<(), SpecializedMeshPipelineError> {
         // Every pass culls alike (prepass and shadows too), mirrored views the other way,
         // as StandardMaterial does.
-        let invert = key.mesh_key.contains(MeshPipelineKey::INVERT_CULLING);
-        descriptor.primitive.cull_mode = match (key.bind_group_data.cull_mode, invert) {
-            (Some(Face::Front), false) | (Some(Face::Back), true) => Some(Face::Front),
-            (Some(Face::Back), false) | (Some(Face::Front), true) => Some(Face::Back),
-            (None, _) => None,
-        };
+        descriptor.primitive.cull_mode =
+            view_cull_mode(key.bind_group_data.cull_mode, key.mesh_key);
         if is_prepass(descriptor) {
             return Ok(());
         }
@@ -755,6 +751,17 @@ impl Material for XToonMaterial {
             }
         }
         append_vertex_attributes(descriptor, layout, &attributes, defs)
+    }
+}
+
+/// `cull` as drawn in the view of `mesh_key`: the other face in mirrored views
+/// (`INVERT_CULLING`), as StandardMaterial does.
+pub(crate) fn view_cull_mode(cull: Option<Face>, mesh_key: MeshPipelineKey) -> Option<Face> {
+    let invert = mesh_key.contains(MeshPipelineKey::INVERT_CULLING);
+    match (cull, invert) {
+        (Some(Face::Front), false) | (Some(Face::Back), true) => Some(Face::Front),
+        (Some(Face::Back), false) | (Some(Face::Front), true) => Some(Face::Back),
+        (None, _) => None,
     }
 }
 
