@@ -24,9 +24,12 @@ fn material_for(preset: Preset, volume: Handle<Image>) -> XToonMaterial {
         Preset::ToonRamp => XToonMaterial::new(volume),
         Preset::SaliencyHighlight => XToonMaterial::saliency_highlight(volume),
         Preset::CurvatureSilhouette => XToonMaterial::curvature_silhouette(volume),
-        Preset::HalftoneDots | Preset::ToneLines | Preset::CrossHatching => {
-            XToonMaterial::screen_tone(volume, 24.0)
-        }
+        Preset::HalftoneDots
+        | Preset::ToneLines
+        | Preset::CrossHatching
+        | Preset::HalftoneDotsFullRange
+        | Preset::ToneLinesFullRange
+        | Preset::CrossHatchingFullRange => XToonMaterial::screen_tone(volume, 24.0),
         Preset::Gradation => XToonMaterial::gradation_tone(volume, 0.0),
         Preset::OutFocus => XToonMaterial::out_focusing(
             volume,

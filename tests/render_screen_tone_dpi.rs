@@ -125,14 +125,17 @@ fn render_at(test: &str, scales: &[f32]) -> Option<Vec<CapturedFrame>> {
             Tonemapping::None,
         ))
         .id();
-    // n·l = 0.5 everywhere on the plane: a mid tone, where the dots are neither empty nor
-    // solid.
+    // n·l = 0.15 everywhere on the plane: a shadow tone, where the (shadow-side) dots are
+    // neither empty nor solid.
     world.spawn((
         DirectionalLight {
             illuminance: 10_000.0,
             ..default()
         },
-        Transform::default().looking_to(Vec3::new(0.0, -(3.0f32.sqrt()) / 2.0, -0.5), Vec3::Y),
+        Transform::default().looking_to(
+            Vec3::new(0.0, -(1.0f32 - 0.15 * 0.15).sqrt(), -0.15),
+            Vec3::Y,
+        ),
     ));
     let mesh = world.resource_mut::<Assets<Mesh>>().add(
         Plane3d::new(Vec3::Z, Vec2::splat(10.0))

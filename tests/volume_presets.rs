@@ -2,8 +2,8 @@
 
 use bevy::math::{Vec3, Vec4};
 use bevy_xtoon::volume::{
-    MAX_VOLUME_DIMENSION, Preset, ToneVolume, VolumeAddress, VolumeFilter, decode_texel,
-    write_preset_sheets, write_presets,
+    MAX_VOLUME_DIMENSION, Preset, SHADOW_TONE_SLICES, ToneVolume, VolumeAddress, VolumeFilter,
+    decode_texel, write_preset_sheets, write_presets,
 };
 
 fn luminance(c: Vec4) -> f32 {
@@ -20,15 +20,65 @@ fn mean_slice_intensity(volume: &ToneVolume, z: u32) -> f32 {
     sum / (volume.width() * volume.height()) as f32
 }
 
-const SCREEN_TONES: [Preset; 3] = [
+const SCREEN_TONES: [Preset; 6] = [
+    Preset::HalftoneDots,
+    Preset::ToneLines,
+    Preset::CrossHatching,
+    Preset::HalftoneDotsFullRange,
+    Preset::ToneLinesFullRange,
+    Preset::CrossHatchingFullRange,
+];
+
+const SHADOW_SIDE_TONES: [Preset; 3] = [
     Preset::HalftoneDots,
     Preset::ToneLines,
     Preset::CrossHatching,
 ];
 
 #[test]
-fn screen_tones_darken_toward_z_zero_with_calibrated_coverage() {
-    for preset in SCREEN_TONES {
+fn shadow_side_screen_tones_leave_the_lit_side_paper() {
+    for preset in SHADOW_SIDE_TONES {
+        let volume = preset.volume();
+        let mut previous = -1.0;
+        for z in 0..volume.depth() {
+            let mean = mean_slice_intensity(&volume, z);
+            if z < SHADOW_TONE_SLICES {
+                let target = 0.35 + 0.3 * z as f32 / (SHADOW_TONE_SLICES - 1) as f32;
+                assert!(
+                    (mean - target).abs() < 0.02,
+                    "{} slice {z}: mean intensity {mean}, expected {target}",
+                    preset.name()
+                );
+                assert!(
+                    mean > previous,
+                    "{} is not denser as it gets darker",
+                    preset.name()
+                );
+                previous = mean;
+            } else {
+                assert!(
+                    mean > 0.999,
+                    "{} slice {z} (lit side) carries tone: mean intensity {mean}",
+                    preset.name()
+                );
+            }
+        }
+        // The lit side from n·l = 0.35 on samples paper only, however the slices blend.
+        for n_dot_l in [0.35, 0.5, 0.8, 1.0] {
+            let sampled = volume.sample(Vec3::new(0.3, 0.7, n_dot_l));
+            assert!(
+                luminance(sampled) > 0.999,
+                "{} at n·l {n_dot_l}: {sampled}",
+                preset.name()
+            );
+        }
+    }
+}
+
+#[test]
+fn full_range_screen_tones_darken_toward_z_zero_with_calibrated_coverage() {
+    for preset in &SCREEN_TONES[3..] {
+        let preset = *preset;
         let volume = preset.volume();
         let slices = volume.depth();
         let mut previous = -1.0;

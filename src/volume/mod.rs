@@ -41,7 +41,10 @@ pub mod presets;
 pub use error::{VolumeError, VolumeFault};
 pub use file::SliceLayout;
 pub use loader::{ToneVolumeLimit, ToneVolumeLoader, ToneVolumeLoaderSettings, ToneVolumePlugin};
-pub use presets::{Preset, write_preset_sheets, write_presets};
+pub use presets::{
+    Preset, SHADOW_TONE_SLICES, contact_sheet as preset_contact_sheet, write_preset_sheets,
+    write_presets,
+};
 
 use bevy::asset::RenderAssetUsages;
 use bevy::color::Srgba;

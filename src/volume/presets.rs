@@ -50,26 +50,45 @@ pub enum Preset {
     ///   ink edge is anti-aliased over one texel, and z has 64 slices, so filtering draws
     ///   it straight.
     CurvatureSilhouette,
-    /// Screen tone, halftone dots: 64×64×16, linear, addressing repeat/repeat/clamp.
+    /// Screen tone, halftone dots, laid on the shadow side as manga screen tone is:
+    /// 64×64×16, linear, addressing repeat/repeat/clamp.
     ///
     /// * x, y: screen position within the 64-texel tile (repeats): a 45° dot lattice,
     ///   32 dots per tile, 11.3 texels apart.
-    /// * z: tone level. Slice k has mean linear intensity k/15: slice 0 solid ink
-    ///   (z = 0, dark, dense), slice 15 empty paper (z = 1, light). Dots grow, merge, and
-    ///   leave shrinking paper holes.
+    /// * z: tone level (n·l, shadowed). Slices 0 to 4 (z below about 0.3) hold dots
+    ///   whose mean linear intensity rises from 0.35 (deep shadow, z = 0) to 0.65; from
+    ///   slice 5 (z ≥ 1/3) on the paper is empty, so lit surfaces carry no tone
+    ///   ([`SHADOW_TONE_SLICES`]). [`Preset::HalftoneDotsFullRange`] spreads the dots
+    ///   over every tone level instead.
     HalftoneDots,
-    /// Screen tone, lines: 64×64×16, linear, repeat/repeat/clamp.
+    /// Screen tone, lines, on the shadow side: 64×64×16, linear, repeat/repeat/clamp.
     ///
     /// * x, y: screen position within the tile: 45° lines, 16/√2 ≈ 11.3 texels apart.
     /// * z: tone level as for [`Preset::HalftoneDots`]; lines thicken as it gets darker.
     ToneLines,
-    /// Screen tone, cross-hatching: 64×64×16, linear, repeat/repeat/clamp.
+    /// Screen tone, cross-hatching, on the shadow side: 64×64×16, linear,
+    /// repeat/repeat/clamp.
     ///
     /// * x, y: screen position within the tile.
-    /// * z: tone level as for [`Preset::HalftoneDots`]. Light tones have 45° hatching
-    ///   only; darker tones add −45° then horizontal strokes (16 texels apart), each up to
-    ///   three texels wide, then all thicken to solid ink.
+    /// * z: tone level as for [`Preset::HalftoneDots`]. Lighter tones have 45° hatching
+    ///   only; darker tones add −45° then horizontal strokes (16 texels apart).
     CrossHatching,
+    /// The first halftone preset: dots over every tone level. 64×64×16, linear,
+    /// repeat/repeat/clamp.
+    ///
+    /// * x, y: as for [`Preset::HalftoneDots`].
+    /// * z: tone level. Slice k has mean linear intensity k/15: slice 0 solid ink
+    ///   (z = 0, dark, dense), slice 15 empty paper (z = 1, light). Dots grow, merge, and
+    ///   leave shrinking paper holes; lit surfaces keep a light dot pattern.
+    HalftoneDotsFullRange,
+    /// The first tone-lines preset, lines over every tone level (calibrated as
+    /// [`Preset::HalftoneDotsFullRange`]).
+    ToneLinesFullRange,
+    /// The first cross-hatching preset, hatching over every tone level (calibrated as
+    /// [`Preset::HalftoneDotsFullRange`]): light tones have 45° hatching only; darker
+    /// tones add −45° then horizontal strokes, each up to three texels wide, then all
+    /// thicken to solid ink.
+    CrossHatchingFullRange,
     /// Gradation tone: 64×64×6, nearest, clamp on all axes.
     ///
     /// * x, y: screen position over the frame (or the object's screen rectangle), *not*
@@ -120,13 +139,16 @@ pub enum Preset {
 
 impl Preset {
     /// Every preset.
-    pub const ALL: [Preset; 11] = [
+    pub const ALL: [Preset; 14] = [
         Preset::ToonRamp,
         Preset::SaliencyHighlight,
         Preset::CurvatureSilhouette,
         Preset::HalftoneDots,
         Preset::ToneLines,
         Preset::CrossHatching,
+        Preset::HalftoneDotsFullRange,
+        Preset::ToneLinesFullRange,
+        Preset::CrossHatchingFullRange,
         Preset::Gradation,
         Preset::OutFocus,
         Preset::XToonDepth,
@@ -143,6 +165,9 @@ impl Preset {
             Preset::HalftoneDots => "halftone_dots",
             Preset::ToneLines => "tone_lines",
             Preset::CrossHatching => "cross_hatching",
+            Preset::HalftoneDotsFullRange => "halftone_dots_full_range",
+            Preset::ToneLinesFullRange => "tone_lines_full_range",
+            Preset::CrossHatchingFullRange => "cross_hatching_full_range",
             Preset::Gradation => "gradation",
             Preset::OutFocus => "out_focus",
             Preset::XToonDepth => "xtoon_depth",
@@ -166,9 +191,14 @@ impl Preset {
             Preset::CurvatureSilhouette => {
                 ToneVolume::from_fn(SIDE, SIDE, SILHOUETTE_SLICES, curvature_silhouette)
             }
-            Preset::HalftoneDots => Ok(screen_tone(halftone_dot_ink)),
-            Preset::ToneLines => Ok(screen_tone(line_ink)),
-            Preset::CrossHatching => Ok(screen_tone(hatching_ink)),
+            Preset::HalftoneDots => Ok(screen_tone(halftone_dot_ink, shadow_tone_intensity)),
+            Preset::ToneLines => Ok(screen_tone(line_ink, shadow_tone_intensity)),
+            Preset::CrossHatching => Ok(screen_tone(hatching_ink, shadow_tone_intensity)),
+            Preset::HalftoneDotsFullRange => {
+                Ok(screen_tone(halftone_dot_ink, full_range_intensity))
+            }
+            Preset::ToneLinesFullRange => Ok(screen_tone(line_ink, full_range_intensity)),
+            Preset::CrossHatchingFullRange => Ok(screen_tone(hatching_ink, full_range_intensity)),
             Preset::Gradation => gradation(),
             Preset::OutFocus => ToneVolume::from_fn(SIDE, SIDE, SLICES, out_focus),
             Preset::XToonDepth => xtoon_2d(|x, y| xtoon_depth_color(x, y).extend(1.0)),
@@ -509,10 +539,30 @@ fn hatching_ink(u: f32, v: f32, amount: f32) -> f32 {
     first.max(second).max(third)
 }
 
+/// Slices of the shadow-side screen tones that carry tone; the rest are empty paper. With
+/// linear filtering the tone fades out between z = 4.5/16 and 5.5/16, so n·l above about
+/// 0.35 (the lit side, away from the terminator) stays clean.
+pub const SHADOW_TONE_SLICES: u32 = 5;
+
+/// Mean linear intensity of slice `slice` of the shadow-side screen tones: from 0.35 at
+/// slice 0 to 0.65 at the last toned slice, then paper (1).
+fn shadow_tone_intensity(slice: u32) -> f32 {
+    if slice >= SHADOW_TONE_SLICES {
+        return 1.0;
+    }
+    0.35 + 0.3 * slice as f32 / (SHADOW_TONE_SLICES - 1) as f32
+}
+
+/// Mean linear intensity of slice `slice` of the full-range screen tones: k / (SLICES − 1).
+fn full_range_intensity(slice: u32) -> f32 {
+    slice as f32 / (SLICES - 1) as f32
+}
+
 /// A screen-tone volume from an anti-aliased ink pattern `ink(u, v, amount)` in [0, 1]
 /// whose coverage grows continuously with `amount` from none (0) to solid (1). Slice k is
-/// calibrated by bisection on `amount` so that its mean linear intensity is k / (SLICES − 1).
-fn screen_tone(ink: impl Fn(f32, f32, f32) -> f32) -> ToneVolume {
+/// calibrated by bisection on `amount` so that its mean linear intensity is
+/// `intensity(k)`.
+fn screen_tone(ink: impl Fn(f32, f32, f32) -> f32, intensity: fn(u32) -> f32) -> ToneVolume {
     let center = |i: u32| (i as f32 + 0.5) / SIDE as f32;
     let slice_ink = |amount: f32| -> Vec<f32> {
         (0..SIDE * SIDE)
@@ -523,7 +573,7 @@ fn screen_tone(ink: impl Fn(f32, f32, f32) -> f32) -> ToneVolume {
 
     let mut texels = Vec::with_capacity((SIDE * SIDE * SLICES) as usize);
     for slice in 0..SLICES {
-        let target_ink = 1.0 - slice as f32 / (SLICES - 1) as f32;
+        let target_ink = 1.0 - intensity(slice);
         let (mut low, mut high) = (0.0f32, 1.0f32);
         for _ in 0..32 {
             let middle = 0.5 * (low + high);
@@ -533,9 +583,10 @@ fn screen_tone(ink: impl Fn(f32, f32, f32) -> f32) -> ToneVolume {
                 high = middle;
             }
         }
-        let amount = match slice {
-            0 => 1.0,
-            s if s == SLICES - 1 => 0.0,
+        // Solid ink and empty paper exactly, not the bisection's near miss.
+        let amount = match target_ink {
+            t if t >= 1.0 => 1.0,
+            t if t <= 0.0 => 0.0,
             _ => 0.5 * (low + high),
         };
         texels.extend(
