@@ -4,12 +4,15 @@
 //! ```text
 //! cargo run --release --example gallery
 //! cargo run --release --example gallery -- --screenshot gallery.png --size 1600x900
+//! cargo run --release --example gallery -- curvature-silhouette   # single mode, that style
 //! ```
 //!
 //! Keys: G toggles between the grid of all styles and one style on all three shapes;
 //! ←/→ (or 1–9, 0) pick the style in single mode; D cycles the debug view
 //! (off → curvature → saliency). The styles are those of the app's `StyleRegistry`, so a
-//! style an app registers shows up here too.
+//! style an app registers shows up here too. Each grid cell is labelled with its style's
+//! name; single mode prints the name and the style's equation line
+//! ([`StylePreset::label`]).
 
 use bevy::prelude::*;
 use bevy_xtoon::geometry::shapes;
@@ -25,14 +28,40 @@ const HELP: &str = "G: grid of all styles / one style on three shapes\n\
 
 fn main() {
     let args = ExampleArgs::from_env();
+    // A style name starts in single mode on that style.
+    let start = match args.positional.first() {
+        Some(name) => {
+            let registry = StyleRegistry::builtin();
+            let presets = single_mode_presets(&registry)
+                .iter()
+                .map(|p| p.name())
+                .collect::<Vec<_>>();
+            match presets.iter().position(|p| p == name) {
+                Some(style) => Gallery {
+                    single: true,
+                    style,
+                    ..default()
+                },
+                None => {
+                    eprintln!(
+                        "gallery: unknown style `{name}` (expected one of: {})",
+                        presets.join(", ")
+                    );
+                    std::process::exit(2);
+                }
+            }
+        }
+        None => Gallery::default(),
+    };
     let camera = CameraStart {
         eye: Vec3::new(0.0, 1.5, 9.5),
         target: Vec3::new(0.0, 0.0, 0.0),
     };
     run_example("gallery", HELP, &args, camera, |app| {
-        app.init_resource::<Gallery>()
+        app.insert_resource(start)
             .add_systems(Startup, setup)
-            .add_systems(Update, (keys, apply).chain());
+            .add_systems(Update, (keys, apply).chain())
+            .add_systems(PostUpdate, place_labels.after(TransformSystems::Propagate));
     });
 }
 
@@ -49,9 +78,48 @@ struct Gallery {
 #[derive(Resource)]
 struct Shapes([Handle<Mesh>; 3]);
 
-/// Marks a displayed object.
+/// Marks a displayed object or its label.
 #[derive(Component)]
 struct Exhibit;
+
+/// A label kept under the world point it names (a grid cell's shape).
+#[derive(Component)]
+struct LabelAt(Vec3);
+
+/// Cells per grid row.
+const GRID_COLUMNS: usize = 5;
+
+/// Width of a grid label's box, in logical pixels; the text is centred in it.
+const LABEL_WIDTH: f32 = 180.0;
+
+fn label_text(text: String, size: f32) -> impl Bundle {
+    (
+        Text::new(text),
+        TextFont {
+            font_size: FontSize::Px(size),
+            ..default()
+        },
+        TextColor(Color::srgb(0.95, 0.95, 0.9)),
+        TextLayout::justify(Justify::Center),
+        Exhibit,
+    )
+}
+
+/// Moves each grid label under its shape as the camera orbits.
+fn place_labels(
+    cameras: Query<(&Camera, &GlobalTransform), With<Camera3d>>,
+    mut labels: Query<(&LabelAt, &mut Node)>,
+) {
+    let Some((camera, camera_transform)) = cameras.iter().next() else {
+        return;
+    };
+    for (at, mut node) in &mut labels {
+        if let Ok(point) = camera.world_to_viewport(camera_transform, at.0) {
+            node.left = Val::Px(point.x - LABEL_WIDTH * 0.5);
+            node.top = Val::Px(point.y);
+        }
+    }
+}
 
 fn setup(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>, mut gallery: ResMut<Gallery>) {
     let built = [
@@ -144,12 +212,36 @@ fn apply(
                 style,
             );
         }
+        let shown = match gallery.debug {
+            Some(DebugQuantity::Curvature) => registry.preset("debug-curvature"),
+            Some(DebugQuantity::Saliency) => registry.preset("debug-saliency"),
+            None => Some(style),
+        };
+        let label = shown.map(StylePreset::label).unwrap_or_default();
+        commands.spawn((
+            label_text(label, 22.0),
+            Node {
+                position_type: PositionType::Absolute,
+                bottom: Val::Px(24.0),
+                width: Val::Percent(100.0),
+                ..default()
+            },
+        ));
     } else {
-        // Rows of four: every style, debug views included, the shapes in turn.
+        // Rows of five: every style, debug views included, the shapes in turn.
         for (i, style) in registry.presets().iter().enumerate() {
-            let (col, row) = ((i % 4) as f32, (i / 4) as f32);
-            let at = Vec3::new(2.2 * col - 3.3, 2.2 - 2.2 * row, 0.0);
+            let (col, row) = ((i % GRID_COLUMNS) as f32, (i / GRID_COLUMNS) as f32);
+            let at = Vec3::new(2.2 * col - 4.4, 2.2 - 2.2 * row, 0.0);
             place(&mut commands, i % 3, at, style);
+            commands.spawn((
+                label_text(style.name().to_owned(), 15.0),
+                LabelAt(at - Vec3::Y * 0.85),
+                Node {
+                    position_type: PositionType::Absolute,
+                    width: Val::Px(LABEL_WIDTH),
+                    ..default()
+                },
+            ));
         }
     }
 }

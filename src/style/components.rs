@@ -81,6 +81,9 @@ impl XToonStyle for SaliencyHighlight {
     fn name(&self) -> &'static str {
         "SaliencyHighlight"
     }
+    fn equation(&self) -> Option<&'static str> {
+        Some("z = saliency × (r·l), eq. 4")
+    }
     fn needs(&self) -> GeometryNeeds {
         GeometryNeeds::SALIENCY
     }
@@ -131,6 +134,9 @@ impl XToonStyle for CurvatureSilhouette {
     }
     fn name(&self) -> &'static str {
         "CurvatureSilhouette"
+    }
+    fn equation(&self) -> Option<&'static str> {
+        Some("z = curvature × (n·v), eq. 5")
     }
     fn needs(&self) -> GeometryNeeds {
         GeometryNeeds::CURVATURE
@@ -197,10 +203,29 @@ impl Default for ScreenTone {
 impl XToonStyle for ScreenTone {
     style_common!(7);
     fn presets() -> Vec<(&'static str, Self)> {
-        vec![("screen-tone", Self::default())]
+        vec![
+            ("screen-tone", Self::default()),
+            (
+                "screen-tone-lines",
+                ScreenTone {
+                    pattern: TonePattern::Lines,
+                    ..default()
+                },
+            ),
+            (
+                "screen-tone-hatching",
+                ScreenTone {
+                    pattern: TonePattern::CrossHatching,
+                    ..default()
+                },
+            ),
+        ]
     }
     fn name(&self) -> &'static str {
         "ScreenTone"
+    }
+    fn equation(&self) -> Option<&'static str> {
+        Some("x, y = screen position, z = tone level from n·l, eq. 6")
     }
     fn needs(&self) -> GeometryNeeds {
         GeometryNeeds::NONE
@@ -258,6 +283,9 @@ impl XToonStyle for GradationTone {
     fn name(&self) -> &'static str {
         "GradationTone"
     }
+    fn equation(&self) -> Option<&'static str> {
+        Some("x, y = screen position over gradients, z = tone level from n·l")
+    }
     fn needs(&self) -> GeometryNeeds {
         GeometryNeeds::NONE
     }
@@ -314,6 +342,9 @@ impl XToonStyle for OutFocusing {
     fn name(&self) -> &'static str {
         "OutFocusing"
     }
+    fn equation(&self) -> Option<&'static str> {
+        Some("y = depth D, z = (n·v)/D + D, alpha thins silhouettes with depth, eq. 7")
+    }
     fn needs(&self) -> GeometryNeeds {
         GeometryNeeds::NONE
     }
@@ -363,6 +394,9 @@ impl XToonStyle for PlainToon {
     }
     fn name(&self) -> &'static str {
         "PlainToon"
+    }
+    fn equation(&self) -> Option<&'static str> {
+        Some("x = n·l, a 1D ramp")
     }
     fn needs(&self) -> GeometryNeeds {
         GeometryNeeds::NONE
@@ -435,6 +469,9 @@ impl XToonStyle for XToonDepth {
     fn name(&self) -> &'static str {
         "XToonDepth"
     }
+    fn equation(&self) -> Option<&'static str> {
+        Some("x = n·l, y = depth (level of abstraction)")
+    }
     fn needs(&self) -> GeometryNeeds {
         GeometryNeeds::NONE
     }
@@ -496,6 +533,9 @@ impl XToonStyle for XToonBacklight {
     fn name(&self) -> &'static str {
         "XToonBacklight"
     }
+    fn equation(&self) -> Option<&'static str> {
+        Some("x = n·l, y = n·v (backlight)")
+    }
     fn needs(&self) -> GeometryNeeds {
         GeometryNeeds::NONE
     }
@@ -549,6 +589,9 @@ impl XToonStyle for XToonHighlight {
     }
     fn name(&self) -> &'static str {
         "XToonHighlight"
+    }
+    fn equation(&self) -> Option<&'static str> {
+        Some("x = n·l, y = (r·v)^s (highlight)")
     }
     fn needs(&self) -> GeometryNeeds {
         GeometryNeeds::NONE
@@ -624,6 +667,12 @@ impl XToonStyle for GeometryDebugView {
     }
     fn name(&self) -> &'static str {
         "GeometryDebugView"
+    }
+    fn equation(&self) -> Option<&'static str> {
+        Some(match self.quantity {
+            DebugQuantity::Curvature => "z = curvature, blue 0 to red 1",
+            DebugQuantity::Saliency => "z = saliency, blue 0 to red 1",
+        })
     }
     fn keeps_asset_look(&self) -> bool {
         false

@@ -146,6 +146,12 @@ pub trait XToonStyle: Component + Clone {
     fn presets() -> Vec<(&'static str, Self)> {
         Vec::new()
     }
+    /// A one-line statement of the style's axes for captions and labels, e.g.
+    /// `"z = curvature × (n·v), eq. 5"` (the gallery prints it after the preset's name).
+    /// None by default.
+    fn equation(&self) -> Option<&'static str> {
+        None
+    }
 }
 
 /// What the plugin applied to a mesh entity. Read-only for applications.

@@ -25,6 +25,7 @@ type InsertPreset = dyn Fn(&mut EntityCommands, Option<Handle<Image>>) + Send + 
 pub struct StylePreset {
     name: &'static str,
     style: &'static str,
+    equation: Option<&'static str>,
     insert: Arc<InsertPreset>,
 }
 
@@ -36,6 +37,19 @@ impl StylePreset {
     /// The name of its style ([`XToonStyle::name`]).
     pub fn style(&self) -> &'static str {
         self.style
+    }
+    /// Its value's [`XToonStyle::equation`], e.g. `"z = curvature × (n·v), eq. 5"`.
+    pub fn equation(&self) -> Option<&'static str> {
+        self.equation
+    }
+    /// The gallery's label: the name in words and, when the style states one, its
+    /// equation, e.g. `"curvature silhouette: z = curvature × (n·v), eq. 5"`.
+    pub fn label(&self) -> String {
+        let words = self.name.replace('-', " ");
+        match self.equation {
+            Some(equation) => format!("{words}: {equation}"),
+            None => words,
+        }
     }
     /// Inserts the style component with this preset's values, with `tone_volume` as its
     /// tone volume when given.
@@ -88,9 +102,11 @@ impl StyleRegistry {
         });
         for (name, value) in S::presets() {
             let style = value.name();
+            let equation = value.equation();
             self.presets.push(StylePreset {
                 name,
                 style,
+                equation,
                 insert: Arc::new(move |entity, tone_volume| {
                     let mut value = value.clone();
                     if tone_volume.is_some() {

@@ -390,6 +390,9 @@ pub fn render_still_with(
         Msaa::Sample4,
         HeadlessRenderer::target(&target),
         OrbitCamera::from_start(camera).transform(),
+        // UI (an example's labels) draws on this camera: without a window there is no
+        // default UI camera.
+        bevy::ui::IsDefaultUiCamera,
     ));
     // Let Startup run and styles register their meshes, then wait for the analysis.
     let start = Instant::now();
