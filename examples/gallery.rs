@@ -92,9 +92,14 @@ const GRID_COLUMNS: usize = 5;
 /// Width of a grid label's box, in logical pixels; the text is centred in it.
 const LABEL_WIDTH: f32 = 180.0;
 
+/// `text` in glyphs Bevy's built-in font has: it lacks × and ·.
+fn in_default_font(text: &str) -> String {
+    text.replace('×', "x").replace('·', ".")
+}
+
 fn label_text(text: String, size: f32) -> impl Bundle {
     (
-        Text::new(text),
+        Text::new(in_default_font(&text)),
         TextFont {
             font_size: FontSize::Px(size),
             ..default()
