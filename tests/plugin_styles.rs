@@ -476,3 +476,36 @@ fn styles_are_reflected() {
         );
     }
 }
+
+#[test]
+fn presets_carry_their_style_equation_as_a_label() {
+    let registry = bevy_xtoon::style::StyleRegistry::builtin();
+    let label = |name: &str| {
+        registry
+            .preset(name)
+            .unwrap_or_else(|| panic!("no preset {name}"))
+            .label()
+    };
+    assert_eq!(
+        label("curvature-silhouette"),
+        "curvature silhouette: z = curvature × (n·v), eq. 5"
+    );
+    assert_eq!(
+        label("saliency-highlight"),
+        "saliency highlight: z = saliency × (r·l), eq. 4"
+    );
+    // Every built-in preset states its axes, and the three screen tones share theirs.
+    for preset in registry.presets() {
+        assert!(
+            preset.equation().is_some(),
+            "{} states no equation",
+            preset.name()
+        );
+    }
+    assert_eq!(
+        registry
+            .preset("screen-tone-hatching")
+            .and_then(|p| p.equation()),
+        registry.preset("screen-tone").and_then(|p| p.equation())
+    );
+}
