@@ -241,6 +241,9 @@ struct ReportArgs {
     /// Where the figures, charts and Markdown go
     #[arg(long, value_name = "DIR", default_value = "docs")]
     out_dir: PathBuf,
+    /// figures only: long side of each picture in pixels (default 1024; CI uses 320)
+    #[arg(long, value_name = "PX")]
+    size: Option<u32>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -251,6 +254,9 @@ enum ReportName {
     Saliency,
     /// Every style rendered on shared meshes from $XTOON_MESHES (needs Vulkan)
     Styles,
+    /// The paper's figures side by side and a manga panel, measured; needs $XTOON_MESHES
+    /// ($XTOON_GLTF for the panel's fox) and Vulkan
+    Figures,
 }
 
 impl ReportName {
@@ -259,6 +265,7 @@ impl ReportName {
             ReportName::Curvature => "curvature",
             ReportName::Saliency => "saliency",
             ReportName::Styles => "styles",
+            ReportName::Figures => "figures",
         }
     }
 }
@@ -660,8 +667,14 @@ fn bake_into(inputs: &[PathBuf], out_dir: &Path) -> Result<(), CliError> {
 fn report(args: ReportArgs) -> Result<(), CliError> {
     let name = args
         .name
-        .ok_or_else(|| usage("report needs a name: curvature, saliency or styles"))?;
+        .ok_or_else(|| usage("report needs a name: curvature, saliency, styles or figures"))?;
     let out_dir = args.out_dir;
+    if args.size.is_some() && name != ReportName::Figures {
+        return Err(usage("--size is an option of `report figures` only"));
+    }
+    if name == ReportName::Figures {
+        return report_figures(&out_dir, args.size);
+    }
     let markdown = match name {
         ReportName::Curvature => xtoon_cli::report::curvature::write_curvature_report(&out_dir),
         ReportName::Styles => {
@@ -669,9 +682,50 @@ fn report(args: ReportArgs) -> Result<(), CliError> {
             xtoon_cli::report::styles::write_style_pictures(&out_dir, meshes.as_deref())
         }
         ReportName::Saliency => xtoon_cli::report::saliency::write_saliency_report(&out_dir),
+        ReportName::Figures => unreachable!("handled above"),
     }
     .map_err(|e| CliError::Other(format!("report {}: {e}", name.name())))?;
     println!("{markdown}");
+    Ok(())
+}
+
+/// `xtoon report figures [--out-dir <DIR>] [--size <PX>]`: prints one line per measure and
+/// fails when one does not hold.
+fn report_figures(out_dir: &Path, size: Option<u32>) -> Result<(), CliError> {
+    use xtoon_cli::report::figures::{FULL_SIDE, FigureSources, MIN_SIDE, write_figures};
+    let side = size.unwrap_or(FULL_SIDE);
+    if side < MIN_SIDE {
+        return Err(usage(format!("--size must be at least {MIN_SIDE} pixels")));
+    }
+    let meshes = std::env::var_os("XTOON_MESHES")
+        .map(PathBuf::from)
+        .ok_or_else(|| {
+            CliError::Other(
+                "report figures: set XTOON_MESHES to the shared meshes folder (../shared/meshes)"
+                    .to_owned(),
+            )
+        })?;
+    let sources = FigureSources {
+        meshes,
+        gltf: std::env::var_os("XTOON_GLTF").map(PathBuf::from),
+    };
+    let report = write_figures(out_dir, &sources, side)
+        .map_err(|e| CliError::Other(format!("report figures: {e}")))?;
+    for measure in &report.measures {
+        println!("{measure}");
+    }
+    println!(
+        "report figures: {} files in {}",
+        report.written.len(),
+        out_dir.display()
+    );
+    if !report.passed() {
+        let failed = report.measures.iter().filter(|m| !m.passed).count();
+        return Err(CliError::Other(format!(
+            "report figures: {failed} of {} measures do not hold",
+            report.measures.len()
+        )));
+    }
     Ok(())
 }
 

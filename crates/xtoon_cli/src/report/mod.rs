@@ -2,6 +2,7 @@
 //! `cargo run --release --bin xtoon -- report <NAME> --out-dir docs`.
 
 pub mod curvature;
+pub mod figures;
 pub mod saliency;
 pub mod styles;
 
