@@ -35,33 +35,45 @@ const SHADOW_SIDE_TONES: [Preset; 3] = [
     Preset::CrossHatching,
 ];
 
+/// Slices `0..slices` of `volume` have mean intensity `target(z)` (within 0.02), rising.
+fn assert_calibrated(
+    preset: Preset,
+    volume: &ToneVolume,
+    slices: u32,
+    target: impl Fn(u32) -> f32,
+) {
+    let mut previous = -1.0;
+    for z in 0..slices {
+        let mean = mean_slice_intensity(volume, z);
+        let target = target(z);
+        assert!(
+            (mean - target).abs() < 0.02,
+            "{} slice {z}: mean intensity {mean}, expected {target}",
+            preset.name()
+        );
+        assert!(
+            mean > previous,
+            "{} is not denser as it gets darker",
+            preset.name()
+        );
+        previous = mean;
+    }
+}
+
 #[test]
 fn shadow_side_screen_tones_leave_the_lit_side_paper() {
     for preset in SHADOW_SIDE_TONES {
         let volume = preset.volume();
-        let mut previous = -1.0;
-        for z in 0..volume.depth() {
+        assert_calibrated(preset, &volume, SHADOW_TONE_SLICES, |z| {
+            0.35 + 0.3 * z as f32 / (SHADOW_TONE_SLICES - 1) as f32
+        });
+        for z in SHADOW_TONE_SLICES..volume.depth() {
             let mean = mean_slice_intensity(&volume, z);
-            if z < SHADOW_TONE_SLICES {
-                let target = 0.35 + 0.3 * z as f32 / (SHADOW_TONE_SLICES - 1) as f32;
-                assert!(
-                    (mean - target).abs() < 0.02,
-                    "{} slice {z}: mean intensity {mean}, expected {target}",
-                    preset.name()
-                );
-                assert!(
-                    mean > previous,
-                    "{} is not denser as it gets darker",
-                    preset.name()
-                );
-                previous = mean;
-            } else {
-                assert!(
-                    mean > 0.999,
-                    "{} slice {z} (lit side) carries tone: mean intensity {mean}",
-                    preset.name()
-                );
-            }
+            assert!(
+                mean > 0.999,
+                "{} slice {z} (lit side) carries tone: mean intensity {mean}",
+                preset.name()
+            );
         }
         // The lit side from n·l = 0.35 on samples paper only, however the slices blend.
         for n_dot_l in [0.35, 0.5, 0.8, 1.0] {
@@ -77,26 +89,10 @@ fn shadow_side_screen_tones_leave_the_lit_side_paper() {
 
 #[test]
 fn full_range_screen_tones_darken_toward_z_zero_with_calibrated_coverage() {
-    for preset in &SCREEN_TONES[3..] {
-        let preset = *preset;
+    for preset in SCREEN_TONES[3..].iter().copied() {
         let volume = preset.volume();
         let slices = volume.depth();
-        let mut previous = -1.0;
-        for z in 0..slices {
-            let mean = mean_slice_intensity(&volume, z);
-            let target = z as f32 / (slices - 1) as f32;
-            assert!(
-                (mean - target).abs() < 0.02,
-                "{} slice {z}: mean intensity {mean}, expected {target}",
-                preset.name()
-            );
-            assert!(
-                mean > previous,
-                "{} is not denser as it gets darker",
-                preset.name()
-            );
-            previous = mean;
-        }
+        assert_calibrated(preset, &volume, slices, |z| z as f32 / (slices - 1) as f32);
         assert!(
             mean_slice_intensity(&volume, 0) < 0.01,
             "{} z=0 is not solid",

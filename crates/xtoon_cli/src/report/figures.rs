@@ -845,28 +845,41 @@ impl Figures {
         Ok(())
     }
 
-    /// The composite of a comparison: debug view, ordinary, extended and the volume in a
-    /// row, the difference centred under the pair.
+    /// A comparison `name`: `subject` in the three `presets` (debug view, ordinary,
+    /// extended), each saved as `<stem>_<preset>.png`, composed with `volume`'s slices in a
+    /// row and the difference centred under the pair. Returns the three pictures.
     fn comparison(
         &mut self,
         name: &str,
-        panels: [&RgbaImage; 3],
-        volume: &RgbaImage,
-    ) -> Result<(), Box<dyn std::error::Error>> {
-        let difference = difference_image(panels[1], panels[2]);
+        subject: &Subject,
+        presets: [&str; 3],
+        volume: Preset,
+    ) -> Result<[RgbaImage; 3], Box<dyn std::error::Error>> {
+        let mut panels = Vec::with_capacity(3);
+        for preset in presets {
+            panels.push(self.render_subject(
+                subject,
+                preset,
+                preset_styler(preset, None)?,
+                None,
+            )?);
+        }
+        let volume = volume_sheet(volume, false);
+        let difference = difference_image(&panels[1], &panels[2]);
         self.save(&difference, &format!("{name}_difference.png"))?;
         let cell = self.side / 2;
         let smooth = imageops::FilterType::Triangle;
         let rows = vec![
             vec![
-                Some(fit_cell(panels[0], cell, smooth)),
-                Some(fit_cell(panels[1], cell, smooth)),
-                Some(fit_cell(panels[2], cell, smooth)),
-                Some(fit_cell(volume, cell, imageops::FilterType::Nearest)),
+                Some(fit_cell(&panels[0], cell, smooth)),
+                Some(fit_cell(&panels[1], cell, smooth)),
+                Some(fit_cell(&panels[2], cell, smooth)),
+                Some(fit_cell(&volume, cell, imageops::FilterType::Nearest)),
             ],
             vec![None, Some(fit_cell(&difference, cell, smooth)), None],
         ];
-        self.save(&compose(&rows, cell), &format!("{name}.png"))
+        self.save(&compose(&rows, cell), &format!("{name}.png"))?;
+        Ok(panels.try_into().expect("three panels"))
     }
 
     fn header(&mut self) -> Result<(), std::fmt::Error> {
@@ -1004,26 +1017,12 @@ impl Figures {
 
     fn fig_10(&mut self) -> Result<(), Box<dyn std::error::Error>> {
         let saliency = self.readout(&CAR, "debug-saliency", RampAxis::Z)?;
-        let debug = self.render_subject(
+        let [_, ordinary, extended] = self.comparison(
+            "fig10_car",
             &CAR,
-            "debug-saliency",
-            preset_styler("debug-saliency", None)?,
-            None,
+            ["debug-saliency", "xtoon-highlight", "saliency-highlight"],
+            Preset::SaliencyHighlight,
         )?;
-        let ordinary = self.render_subject(
-            &CAR,
-            "xtoon-highlight",
-            preset_styler("xtoon-highlight", None)?,
-            None,
-        )?;
-        let extended = self.render_subject(
-            &CAR,
-            "saliency-highlight",
-            preset_styler("saliency-highlight", None)?,
-            None,
-        )?;
-        let volume = volume_sheet(Preset::SaliencyHighlight, false);
-        self.comparison("fig10_car", [&debug, &ordinary, &extended], &volume)?;
         let (ordinary_share, ordinary_count) = highlight_share_on_salient(&ordinary, &saliency);
         let (extended_share, extended_count) = highlight_share_on_salient(&extended, &saliency);
         let floor = (self.side * self.side / 2000) as usize;
@@ -1064,27 +1063,13 @@ impl Figures {
         for subject in subjects_11_12() {
             let curvature = self.readout(&subject, "debug-curvature", RampAxis::Z)?;
             let n_dot_v = self.readout(&subject, "xtoon-backlight", RampAxis::Y)?;
-            let debug = self.render_subject(
-                &subject,
-                "debug-curvature",
-                preset_styler("debug-curvature", None)?,
-                None,
-            )?;
-            let ordinary = self.render_subject(
-                &subject,
-                "xtoon-backlight",
-                preset_styler("xtoon-backlight", None)?,
-                None,
-            )?;
-            let extended = self.render_subject(
-                &subject,
-                "curvature-silhouette",
-                preset_styler("curvature-silhouette", None)?,
-                None,
-            )?;
-            let volume = volume_sheet(Preset::CurvatureSilhouette, false);
             let name = format!("fig11_{}", subject.stem);
-            self.comparison(&name, [&debug, &ordinary, &extended], &volume)?;
+            let [_, ordinary, extended] = self.comparison(
+                &name,
+                &subject,
+                ["debug-curvature", "xtoon-backlight", "curvature-silhouette"],
+                Preset::CurvatureSilhouette,
+            )?;
             let extended_contrast = band_contrast(&extended, &curvature, &n_dot_v);
             let ordinary_contrast = band_contrast(&ordinary, &curvature, &n_dot_v);
             let figure = format!("Figs. 11–12 ({})", subject.stem);
