@@ -459,3 +459,54 @@ fn materials_no_owner_uses_are_dropped() {
         "an animated colour keeps two materials alive"
     );
 }
+
+#[test]
+fn a_change_the_ink_meshes_do_not_read_starts_no_rebuild() {
+    let mut app = app();
+    let mesh = cube(&mut app);
+    app.world_mut()
+        .spawn((Mesh3d(mesh.clone()), InkLines::default()));
+    settle(&mut app);
+    let builds = |app: &App| app.world().resource::<InkLineAssets>().builds_started();
+    assert_eq!(builds(&app), 1);
+    let vertices = |app: &App| {
+        app.world()
+            .resource::<Assets<Mesh>>()
+            .get(&mesh)
+            .expect("the cube")
+            .count_vertices()
+    };
+    let count = vertices(&app);
+    // Saliency arriving (as the analysis adds it) is not copied into the ink meshes.
+    app.world_mut()
+        .resource_mut::<Assets<Mesh>>()
+        .get_mut(&mesh)
+        .expect("the cube")
+        .insert_attribute(
+            bevy_xtoon::material::ATTRIBUTE_SALIENCY,
+            vec![0.5f32; count],
+        );
+    run_frames(&mut app, 3);
+    assert!(built(&mut app));
+    assert_eq!(builds(&app), 1, "saliency alone rebuilt the ink meshes");
+    // Moved positions are: the hull is built again.
+    {
+        let mut meshes = app.world_mut().resource_mut::<Assets<Mesh>>();
+        let mut cube = meshes.get_mut(&mesh).expect("the cube");
+        let Some(VertexAttributeValues::Float32x3(positions)) =
+            cube.attribute_mut(Mesh::ATTRIBUTE_POSITION)
+        else {
+            panic!("the cube has positions");
+        };
+        for p in positions.iter_mut() {
+            p[1] *= 2.0;
+        }
+    }
+    run_frames(&mut app, 1);
+    settle(&mut app);
+    assert_eq!(
+        builds(&app),
+        2,
+        "moved positions did not rebuild the ink meshes"
+    );
+}

@@ -14,6 +14,8 @@ use xtoon_geometry::{
     FeatureEdgeOptions, GeometryError, SurfaceMesh, feature_edges, outline_normals,
 };
 
+use std::hash::{Hash, Hasher};
+
 use super::material::ATTRIBUTE_INK;
 use crate::material::ATTRIBUTE_CURVATURE;
 
@@ -79,6 +81,34 @@ impl InkSource {
                 .flatten()
                 .map(<[String]>::to_vec),
         })
+    }
+}
+
+impl InkSource {
+    /// A hash of everything the ink meshes are built from. A change to the source mesh
+    /// that leaves it equal (new normals, UVs, or the analysis adding saliency) needs no
+    /// rebuild.
+    pub fn fingerprint(&self) -> u64 {
+        fn floats(hasher: &mut impl Hasher, values: impl IntoIterator<Item = f32>) {
+            for value in values {
+                hasher.write_u32(value.to_bits());
+            }
+        }
+        let mut hasher = std::hash::DefaultHasher::new();
+        floats(&mut hasher, self.positions.iter().flatten().copied());
+        self.indices.hash(&mut hasher);
+        for attribute in [&self.joint_indices, &self.joint_weights] {
+            attribute.as_ref().map(|a| a.get_bytes()).hash(&mut hasher);
+        }
+        self.curvature.is_some().hash(&mut hasher);
+        floats(&mut hasher, self.curvature.iter().flatten().copied());
+        self.morph_targets.is_some().hash(&mut hasher);
+        for target in self.morph_targets.iter().flatten() {
+            let [p, n, t] = [target.position, target.normal, target.tangent];
+            floats(&mut hasher, [p, n, t].iter().flat_map(|v| v.to_array()));
+        }
+        self.morph_target_names.hash(&mut hasher);
+        hasher.finish()
     }
 }
 

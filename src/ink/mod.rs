@@ -236,6 +236,8 @@ struct InkMeshEntry {
     edges: Option<Handle<Mesh>>,
     /// Owners using the entry; it is dropped with the last.
     users: EntityHashSet,
+    /// [`InkSource::fingerprint`] of the source the last build started from.
+    built_from: Option<u64>,
 }
 
 impl InkMeshEntry {
@@ -253,6 +255,7 @@ impl InkMeshEntry {
 pub struct InkLineAssets {
     meshes: HashMap<InkMeshKey, InkMeshEntry>,
     materials: HashMap<(InkMaterialKey, InkGeometry), Handle<InkLineMaterial>>,
+    builds_started: u64,
 }
 
 impl InkLineAssets {
@@ -260,6 +263,12 @@ impl InkLineAssets {
     /// them.
     pub fn mesh_count(&self) -> usize {
         self.meshes.len()
+    }
+
+    /// How many ink-mesh builds have started since the app began (each builds one source
+    /// mesh's hull and edges): for tests and profiling.
+    pub fn builds_started(&self) -> u64 {
+        self.builds_started
     }
 
     /// Whether any ink mesh is still waiting or being built.
@@ -489,6 +498,7 @@ pub(crate) fn sync_ink_lines(
             hull: None,
             edges: None,
             users: EntityHashSet::default(),
+            built_from: None,
         });
         entry.users.insert(target);
         let material_key = InkMaterialKey::of(&lines);
@@ -576,7 +586,12 @@ pub(crate) fn build_ink_line_meshes(
             }
         }
     }
-    for (key, entry) in assets.meshes.iter_mut() {
+    let InkLineAssets {
+        meshes: entries,
+        builds_started,
+        ..
+    } = &mut *assets;
+    for (key, entry) in entries.iter_mut() {
         if let InkMeshState::Building(job) = &entry.state {
             match job.poll() {
                 JobPoll::Pending => continue,
@@ -627,6 +642,14 @@ pub(crate) fn build_ink_line_meshes(
         entry.stale = false;
         match InkSource::from_mesh(source) {
             Ok(source) => {
+                let fingerprint = source.fingerprint();
+                let settled = matches!(entry.state, InkMeshState::Ready | InkMeshState::Failed);
+                if settled && entry.built_from == Some(fingerprint) {
+                    // Nothing the ink meshes read changed (e.g. saliency arrived).
+                    continue;
+                }
+                entry.built_from = Some(fingerprint);
+                *builds_started += 1;
                 let edges = key.edge_options();
                 entry.state = InkMeshState::Building(BackgroundJob::spawn(move || {
                     build_ink_meshes(&source, edges)
