@@ -489,6 +489,16 @@ fn a_change_the_ink_meshes_do_not_read_starts_no_rebuild() {
     run_frames(&mut app, 3);
     assert!(built(&mut app));
     assert_eq!(builds(&app), 1, "saliency alone rebuilt the ink meshes");
+    // Nor is curvature, for lines whose width does not follow it (a curvature style's
+    // analysis adds it to the mesh).
+    app.world_mut()
+        .resource_mut::<Assets<Mesh>>()
+        .get_mut(&mesh)
+        .expect("the cube")
+        .insert_attribute(ATTRIBUTE_CURVATURE, vec![0.5f32; count]);
+    run_frames(&mut app, 3);
+    assert!(built(&mut app));
+    assert_eq!(builds(&app), 1, "curvature rebuilt unweighted ink meshes");
     // Moved positions are: the hull is built again.
     {
         let mut meshes = app.world_mut().resource_mut::<Assets<Mesh>>();

@@ -85,6 +85,13 @@ impl InkSource {
 }
 
 impl InkSource {
+    /// This copy without the source's curvature: for lines whose width does not follow it,
+    /// so that curvature arriving later changes nothing the ink meshes are built from.
+    pub fn without_curvature(mut self) -> InkSource {
+        self.curvature = None;
+        self
+    }
+
     /// A hash of everything the ink meshes are built from. A change to the source mesh
     /// that leaves it equal (new normals, UVs, or the analysis adding saliency) needs no
     /// rebuild.

@@ -208,6 +208,9 @@ struct InkMeshKey {
     mesh: AssetId<Mesh>,
     /// Crease angle (degrees, as bits) and boundaries; `None`: no feature edges.
     edges: Option<(u32, bool)>,
+    /// Whether the ink meshes carry the source's curvature (for curvature-weighted lines);
+    /// without it, curvature arriving from the analysis leaves them as they are.
+    curvature: bool,
 }
 
 impl InkMeshKey {
@@ -487,6 +490,7 @@ pub(crate) fn sync_ink_lines(
             edges: lines
                 .crease_angle
                 .map(|angle| (angle.to_bits(), lines.boundaries)),
+            curvature: lines.curvature_weight.is_some(),
         };
         // A new colour or width keeps the built meshes: released only for another key.
         if let Some(old_key) = old_key.filter(|old| *old != key) {
@@ -640,7 +644,11 @@ pub(crate) fn build_ink_line_meshes(
             continue;
         };
         entry.stale = false;
-        match InkSource::from_mesh(source) {
+        let copied = InkSource::from_mesh(source).map(|source| match key.curvature {
+            true => source,
+            false => source.without_curvature(),
+        });
+        match copied {
             Ok(source) => {
                 let fingerprint = source.fingerprint();
                 let settled = matches!(entry.state, InkMeshState::Ready | InkMeshState::Failed);
