@@ -48,6 +48,7 @@ mod picture;
 pub use measures::*;
 use picture::*;
 
+use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -220,9 +221,19 @@ fn render_shot(shot: Shot, out: &Path) -> Result<RgbaImage, String> {
         .map_err(|e| format!("{}: {e}", out.display()))
 }
 
+/// A folder for the renders that are measured but not shown (removed after each use).
+fn scratch_dir() -> std::io::Result<PathBuf> {
+    let dir = std::env::temp_dir().join(format!("xtoon_figures_{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    Ok(dir)
+}
+
+/// A Bevy mesh and its placed positions.
+type PlacedMesh = (Mesh, Vec<Vec3>);
+
 /// A mesh file, centred, scaled to a bounding-box diagonal of 2 and turned by `turn`,
 /// with its placed positions (for framing).
-fn placed_mesh(path: &Path, turn: Quat) -> Result<(Mesh, Vec<Vec3>), String> {
+fn placed_mesh(path: &Path, turn: Quat) -> Result<PlacedMesh, String> {
     let loaded =
         xtoon_geometry::io::load_mesh(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let turned: Vec<Vec3> = loaded.positions.iter().map(|p| turn * *p).collect();
@@ -309,6 +320,11 @@ const CAR: Subject = Subject {
     direction: Vec3::new(0.35, 0.5, 1.45),
 };
 
+/// Spot faces −z: turned to a three-quarter view.
+fn spot_turn() -> Quat {
+    Quat::from_rotation_y(0.8 * std::f32::consts::PI)
+}
+
 const KOALA_CREDIT: &str =
     "Koala by YahooJAPAN (thingiverse.com/thing:182225), remeshed in odedstein-meshes, CC BY 3.0";
 const GIRL_CREDIT: &str = "Dancing Girl (Thorvaldsen) 3D scan by Geoffrey Marchal, decimated by \
@@ -347,7 +363,7 @@ fn subjects_13_14() -> [Subject; 3] {
             stem: "spot",
             file: "spot_triangulated.obj",
             credit: SPOT_CREDIT,
-            turn: Quat::from_rotation_y(0.8 * std::f32::consts::PI),
+            turn: spot_turn(),
             direction: Vec3::new(0.3, 0.3, 1.0),
         },
         Subject {
@@ -386,6 +402,7 @@ pub fn write_figures(
         measures: Vec::new(),
         written: Vec::new(),
         md: String::new(),
+        placed: HashMap::new(),
     };
     figures.header()?;
     figures.manga_panel()?;
@@ -412,22 +429,36 @@ struct Figures {
     measures: Vec<Measure>,
     written: Vec<PathBuf>,
     md: String,
+    /// Meshes read and placed, by file and turn: each file is read and analysed for its
+    /// normals once, however many pictures show it.
+    placed: HashMap<(&'static str, [u32; 4]), PlacedMesh>,
 }
 
 impl Figures {
+    /// The shared mesh `file`, placed by [`placed_mesh`], read once per turn.
+    fn placed(&mut self, file: &'static str, turn: Quat) -> Result<PlacedMesh, String> {
+        let key = (file, turn.to_array().map(f32::to_bits));
+        if let Some(found) = self.placed.get(&key) {
+            return Ok(found.clone());
+        }
+        let placed = placed_mesh(&self.sources.meshes.join(file), turn)?;
+        self.placed.insert(key, placed.clone());
+        Ok(placed)
+    }
+
     fn path(&self, name: &str) -> PathBuf {
         self.out_dir.join(name)
     }
 
     /// `subject` alone in `style`, from its framed three-quarter view, square.
     fn subject_shot(
-        &self,
+        &mut self,
         subject: &Subject,
         style: Styler,
         lines: Option<InkLines>,
         background: Color,
     ) -> Result<Shot, String> {
-        let (mesh, positions) = placed_mesh(&self.sources.meshes.join(subject.file), subject.turn)?;
+        let (mesh, positions) = self.placed(subject.file, subject.turn)?;
         let (eye, target) = frame_points(&positions, subject.direction, 1.0);
         Ok(Shot {
             items: vec![Item {
@@ -464,8 +495,7 @@ impl Figures {
         style: Styler,
         background: Color,
     ) -> Result<RgbaImage, Box<dyn std::error::Error>> {
-        let dir = std::env::temp_dir().join(format!("xtoon_figures_{}", std::process::id()));
-        std::fs::create_dir_all(&dir)?;
+        let dir = scratch_dir()?;
         let shot = self.subject_shot(subject, style, None, background)?;
         let picture = render_shot(shot, &dir.join(format!("{}.png", subject.stem)));
         let _ = std::fs::remove_dir_all(&dir);
@@ -549,7 +579,6 @@ impl Figures {
     }
 
     fn manga_panel(&mut self) -> Result<(), Box<dyn std::error::Error>> {
-        let meshes = &self.sources.meshes;
         let width = self.side * PANEL_WIDTH / FULL_SIDE;
         let height = width * 5 / 8;
         let tile = tone_tile(self.side);
@@ -589,7 +618,7 @@ impl Figures {
                 lines: inked,
             }),
             None => {
-                let (fox, _) = placed_mesh(&meshes.join("fox.obj"), Quat::IDENTITY)?;
+                let (fox, _) = self.placed("fox.obj", Quat::IDENTITY)?;
                 items.push(Item {
                     body: Body::Mesh(fox),
                     transform: fox_transform,
@@ -599,7 +628,7 @@ impl Figures {
             }
         }
         // The car, a prop: saliency highlights on its salient parts.
-        let (car, _) = placed_mesh(&meshes.join(CAR.file), Quat::from_rotation_y(-0.5))?;
+        let (car, _) = self.placed(CAR.file, Quat::from_rotation_y(-0.5))?;
         items.push(Item {
             body: Body::Mesh(car),
             transform: Transform::from_xyz(0.85, -0.22, 0.1).with_scale(Vec3::splat(1.7)),
@@ -607,7 +636,7 @@ impl Figures {
             lines: inked,
         });
         // Dancing Girl in the middle ground, her silhouette thickening where she bulges.
-        let (girl, _) = placed_mesh(&meshes.join("dancing_girl.obj"), Quat::from_rotation_y(0.4))?;
+        let (girl, _) = self.placed("dancing_girl.obj", Quat::from_rotation_y(0.4))?;
         items.push(Item {
             body: Body::Mesh(girl),
             transform: Transform::from_xyz(-0.25, 0.45, -2.3).with_scale(Vec3::splat(1.35)),
@@ -615,14 +644,8 @@ impl Figures {
             lines: inked,
         });
         // Busts in the background, out of focus.
-        let (bust, _) = placed_mesh(
-            &meshes.join("nefertiti_lowres.obj"),
-            Quat::from_rotation_y(0.5),
-        )?;
-        let (spot, _) = placed_mesh(
-            &meshes.join("spot_triangulated.obj"),
-            Quat::from_rotation_y(0.8 * std::f32::consts::PI),
-        )?;
+        let (bust, _) = self.placed("nefertiti_lowres.obj", Quat::from_rotation_y(0.5))?;
+        let (spot, _) = self.placed("spot_triangulated.obj", spot_turn())?;
         let far = OutFocusing {
             far: 14.0,
             ..default()
@@ -841,10 +864,7 @@ impl Figures {
     }
 
     fn figs_15_16(&mut self) -> Result<(), Box<dyn std::error::Error>> {
-        let (spot, spot_positions) = placed_mesh(
-            &self.sources.meshes.join("spot_triangulated.obj"),
-            Quat::from_rotation_y(0.8 * std::f32::consts::PI),
-        )?;
+        let (spot, spot_positions) = self.placed("spot_triangulated.obj", spot_turn())?;
         let places: Vec<Vec3> = (0..4)
             .map(|i| Vec3::new(-1.0 + 1.2 * i as f32, 0.0, -2.4 * i as f32))
             .collect();
@@ -874,8 +894,7 @@ impl Figures {
                 })
                 .collect()
         };
-        let dir = std::env::temp_dir().join(format!("xtoon_figures_{}", std::process::id()));
-        std::fs::create_dir_all(&dir)?;
+        let dir = scratch_dir()?;
         let raw = render_shot(
             Shot {
                 items: row(component_styler(OutFocusing { far, ..default() })),
