@@ -1,12 +1,14 @@
 //! Exact mode: the Gaussian means of the definition, summed over every vertex within the
 //! largest cutoff (24ε), all eight widths from one distance per pair.
+//!
+//! Sources split in two bands by distance. Widths 2ε–6ε reach 12ε at most, which holds an
+//! eighth of the volume within 24ε, so only sources nearer than 12ε (the inner band) weigh
+//! all eight widths; the rest (the outer band) weigh the three widths 8ε, 10ε and 12ε, for
+//! less than half the arithmetic.
 
 use glam::DVec3;
 
-use super::grid::{
-    Grid, Kernel, LANES, Sources, avx2_query, candidate_runs, compacted_len, dispatch_query,
-    evaluate, grown,
-};
+use super::grid::{Grid, Kernel, LANES, Sources, candidate_runs, compacted_len, evaluate, grown};
 use super::{SCALE_WIDTHS, WIDTHS};
 
 /// e^x for small x ≤ 0 by Taylor to degree 6: the relative remainder is below 3e-16 on
@@ -14,21 +16,26 @@ use super::{SCALE_WIDTHS, WIDTHS};
 /// inner loops vectorise.
 #[inline(always)]
 pub(super) fn exp_small(x: f64) -> f64 {
-    const C: [f64; 7] = [
-        1.0,
-        1.0,
-        1.0 / 2.0,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-    ];
-    let mut r = C[6];
+    let mut r = EXP_TAYLOR[6];
     for k in (0..6).rev() {
-        r = r * x + C[k];
+        r = r * x + EXP_TAYLOR[k];
     }
     r
 }
+
+/// Taylor coefficients of e^x to degree 6.
+const EXP_TAYLOR: [f64; 7] = [
+    1.0,
+    1.0,
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+];
+
+/// Index in [`WIDTHS`] of the widest width of the inner band (6ε, cutoff 12ε).
+const INNER_WIDEST: usize = 4;
 
 /// All eight widths at once, for unit-mass sources (the vertices themselves).
 ///
@@ -37,89 +44,143 @@ pub(super) fn exp_small(x: f64) -> f64 {
 /// p = b¹⁴⁴ = e^(−u/100), w₁₂ = q⁴, w₈ = q⁹, w₆ = q¹⁶, w₄ = q³⁶, w₃ = q⁶⁴, w₂ = q¹⁴⁴,
 /// w₁₀ = p, w₅ = p⁴. One short polynomial and 23 multiplications replace eight `exp` calls.
 struct ExactKernel {
-    inv_two_eps2: f64,
+    /// −1 / (2ε² · 14400): the argument of b per squared distance.
+    b_per_d2: f64,
     /// Squared cutoff (2kε)² per width.
     cutoff2: [f64; 8],
 }
 
-/// Compacted squared distances and curvatures of the sources in range of one query.
+/// Compacted squared distances and curvatures of the sources in each band of one query.
 #[derive(Default)]
 struct ExactScratch {
-    d2: Vec<f64>,
-    c: Vec<f64>,
-    /// Distances to one run of sources, before compaction.
+    inner_d2: Vec<f64>,
+    inner_c: Vec<f64>,
+    outer_d2: Vec<f64>,
+    outer_c: Vec<f64>,
+    /// Distances to one run of sources, before compaction (portable path).
     run_d2: Vec<f64>,
 }
+
+impl ExactScratch {
+    /// The four band buffers, each at least `len` long.
+    fn bands(&mut self, len: usize) -> [&mut [f64]; 4] {
+        [
+            grown(&mut self.inner_d2, len),
+            grown(&mut self.inner_c, len),
+            grown(&mut self.outer_d2, len),
+            grown(&mut self.outer_c, len),
+        ]
+    }
+}
+
+/// Per width, the sums Σw and Σw·C in `LANES` partial sums each.
+type LaneSums = ([[f64; LANES]; 8], [[f64; LANES]; 8]);
 
 impl Kernel for ExactKernel {
     type Scratch = ExactScratch;
     type Out = [f64; 5];
-    dispatch_query!();
+
+    fn query(
+        &self,
+        scratch: &mut ExactScratch,
+        q: DVec3,
+        sources: &Sources,
+        runs: &[std::ops::Range<usize>],
+    ) -> [f64; 5] {
+        #[cfg(target_arch = "x86_64")]
+        if super::grid::has_avx2_fma() {
+            // SAFETY: the CPU supports the features `avx2::query` is compiled for.
+            let sums = unsafe { avx2::query(self, scratch, q, sources, runs) };
+            return scale_differences(sums);
+        }
+        scale_differences(self.query_portable(scratch, q, sources, runs))
+    }
+}
+
+/// |G(σᵢ) − G(2σᵢ)| for the five scales from the per-width sums. Each vertex is within
+/// range of itself, so every denominator is at least 1.
+fn scale_differences((den, num): LaneSums) -> [f64; 5] {
+    let g: [f64; 8] =
+        std::array::from_fn(|k| num[k].iter().sum::<f64>() / den[k].iter().sum::<f64>());
+    SCALE_WIDTHS.map(|(a, b)| (g[a] - g[b]).abs())
 }
 
 impl ExactKernel {
     fn new(epsilon: f64) -> Self {
         Self {
-            inv_two_eps2: 1.0 / (2.0 * epsilon * epsilon),
+            b_per_d2: -1.0 / (2.0 * epsilon * epsilon * 14400.0),
             cutoff2: WIDTHS.map(|k| (2.0 * k * epsilon).powi(2)),
         }
     }
 
-    avx2_query!(ExactScratch, [f64; 5]);
-
-    #[inline(always)]
-    fn query_body(
+    /// The per-width sums in plain Rust, for CPUs without AVX2 + FMA. Same bands and lane
+    /// layout as the AVX2 path, so both sum in the same order.
+    fn query_portable(
         &self,
         scratch: &mut ExactScratch,
         q: DVec3,
         s: &Sources,
         runs: &[std::ops::Range<usize>],
-    ) -> [f64; 5] {
-        // Compact the sources in range first, so the weight loop runs without branches;
-        // pad to whole lanes with entries at the largest cutoff, which weigh nothing.
+    ) -> LaneSums {
         const L: usize = LANES;
-        let total = compacted_len(runs);
-        let (d2s, cs) = (grown(&mut scratch.d2, total), grown(&mut scratch.c, total));
-        let max_cut = self.cutoff2[7];
-        let mut n = 0;
+        let (inner_cut, max_cut) = (self.cutoff2[INNER_WIDEST], self.cutoff2[7]);
+        let mut distances = std::mem::take(&mut scratch.run_d2);
+        let [inner_d2, inner_c, outer_d2, outer_c] = scratch.bands(compacted_len(runs));
+        let (mut inner, mut outer) = (0, 0);
         for run in runs {
             // Distances first, in a loop that vectorises; then the compaction.
-            let distances = &mut scratch.run_d2;
-            s.squared_distances(q, run.clone(), distances);
+            s.squared_distances(q, run.clone(), &mut distances);
             for (&d2, &c) in distances.iter().zip(&s.value[run.clone()]) {
-                d2s[n] = d2;
-                cs[n] = c;
-                n += (d2 < max_cut) as usize;
+                inner_d2[inner] = d2;
+                inner_c[inner] = c;
+                outer_d2[outer] = d2;
+                outer_c[outer] = c;
+                let near = d2 < inner_cut;
+                inner += near as usize;
+                outer += (!near && d2 < max_cut) as usize;
             }
         }
-        let padded = n.div_ceil(L) * L;
-        d2s[n..padded].fill(max_cut);
+        // Padding sits at the largest cutoff, where every width weighs nothing.
+        let inner_padded = inner.div_ceil(L) * L;
+        inner_d2[inner..inner_padded].fill(max_cut);
+        let outer_padded = outer.div_ceil(L) * L;
+        outer_d2[outer..outer_padded].fill(max_cut);
         let mut den = [[0.0f64; L]; 8];
         let mut num = [[0.0f64; L]; 8];
-        for (d, c) in d2s[..padded]
+        for (d, c) in inner_d2[..inner_padded]
             .chunks_exact(L)
-            .zip(cs[..padded].chunks_exact(L))
+            .zip(inner_c[..inner_padded].chunks_exact(L))
         {
             for lane in 0..L {
                 let w = self.weights(d[lane]);
                 for k in 0..8 {
                     let wk = if d[lane] < self.cutoff2[k] { w[k] } else { 0.0 };
                     den[k][lane] += wk;
-                    num[k][lane] += wk * c[lane];
+                    num[k][lane] = wk.mul_add(c[lane], num[k][lane]);
                 }
             }
         }
-        // Each vertex is within range of itself, so every denominator is at least 1.
-        let g: [f64; 8] =
-            std::array::from_fn(|k| num[k].iter().sum::<f64>() / den[k].iter().sum::<f64>());
-        SCALE_WIDTHS.map(|(a, b)| (g[a] - g[b]).abs())
+        for (d, c) in outer_d2[..outer_padded]
+            .chunks_exact(L)
+            .zip(outer_c[..outer_padded].chunks_exact(L))
+        {
+            for lane in 0..L {
+                let w = self.outer_weights(d[lane]);
+                for (k, wk) in (INNER_WIDEST + 1..8).zip(w) {
+                    let wk = if d[lane] < self.cutoff2[k] { wk } else { 0.0 };
+                    den[k][lane] += wk;
+                    num[k][lane] = wk.mul_add(c[lane], num[k][lane]);
+                }
+            }
+        }
+        scratch.run_d2 = distances;
+        (den, num)
     }
 
     /// Weights of the widths [`WIDTHS`] at squared distance `d2`.
     #[inline(always)]
     fn weights(&self, d2: f64) -> [f64; 8] {
-        let u = d2 * self.inv_two_eps2;
-        let b = exp_small(-u / 14400.0);
+        let b = exp_small(d2 * self.b_per_d2);
         let b2 = b * b;
         let b4 = b2 * b2;
         let b8 = b4 * b4;
@@ -137,8 +198,214 @@ impl ExactKernel {
         let p2 = p * p;
         [q64 * q64 * q16, q64, q32 * q4, p2 * p2, q16, q8 * q, p, q4]
     }
+
+    /// Weights of the outer band's widths 8ε, 10ε and 12ε at squared distance `d2`, as
+    /// [`Self::weights`] computes them.
+    #[inline(always)]
+    fn outer_weights(&self, d2: f64) -> [f64; 3] {
+        let w = self.weights(d2);
+        [w[5], w[6], w[7]]
+    }
 }
 
+/// The exact kernel in AVX2 + FMA intrinsics: distances and band compaction four sources at
+/// a time (a lane permutation from a 16-entry table), then the two bands' weight loops.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    use glam::DVec3;
+
+    use super::super::grid::{LANES, Sources, compacted_len};
+    use super::{EXP_TAYLOR, ExactKernel, ExactScratch, INNER_WIDEST, LaneSums};
+
+    /// For each 4-bit lane mask, the 32-bit lane indices that move the set 64-bit lanes to
+    /// the front, in order.
+    const COMPACT: [[i32; 8]; 16] = {
+        let mut table = [[0i32; 8]; 16];
+        let mut mask = 0;
+        while mask < 16 {
+            let mut out = 0;
+            let mut lane = 0;
+            while lane < 4 {
+                if mask & (1 << lane) != 0 {
+                    table[mask][2 * out] = 2 * lane as i32;
+                    table[mask][2 * out + 1] = 2 * lane as i32 + 1;
+                    out += 1;
+                }
+                lane += 1;
+            }
+            mask += 1;
+        }
+        table
+    };
+
+    /// Stores the lanes of `v` selected by `mask` at `dst`, packed to the front; writes four
+    /// lanes, so `dst` needs room for four.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn store_compacted(dst: *mut f64, v: __m256d, permutation: __m256i) {
+        let packed = _mm256_permutevar8x32_epi32(_mm256_castpd_si256(v), permutation);
+        // SAFETY: the caller gives room for four f64 at `dst`.
+        unsafe { _mm256_storeu_pd(dst, _mm256_castsi256_pd(packed)) };
+    }
+
+    /// b = e^(x) for the 4 lanes of x, by [`super::exp_small`]'s polynomial.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn exp_small(x: __m256d) -> __m256d {
+        let mut r = _mm256_set1_pd(EXP_TAYLOR[6]);
+        for k in (0..6).rev() {
+            r = _mm256_fmadd_pd(r, x, _mm256_set1_pd(EXP_TAYLOR[k]));
+        }
+        r
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn mul(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_mul_pd(a, b)
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn query(
+        kernel: &ExactKernel,
+        scratch: &mut ExactScratch,
+        q: DVec3,
+        s: &Sources,
+        runs: &[std::ops::Range<usize>],
+    ) -> LaneSums {
+        let cut = kernel.cutoff2;
+        let (inner_cut, max_cut) = (cut[INNER_WIDEST], cut[7]);
+        // Each band may receive every source plus a four-lane overhang.
+        let [inner_d2, inner_c, outer_d2, outer_c] = scratch.bands(compacted_len(runs) + LANES);
+        let (mut inner, mut outer) = (0usize, 0usize);
+        let (qx, qy, qz) = (
+            _mm256_set1_pd(q.x),
+            _mm256_set1_pd(q.y),
+            _mm256_set1_pd(q.z),
+        );
+        let (inner_cut4, max_cut4) = (_mm256_set1_pd(inner_cut), _mm256_set1_pd(max_cut));
+        for run in runs {
+            let (xs, ys, zs) = (&s.x[run.clone()], &s.y[run.clone()], &s.z[run.clone()]);
+            let cs = &s.value[run.clone()];
+            let whole = run.len() / 4 * 4;
+            for i in (0..whole).step_by(4) {
+                // SAFETY: i + 4 ≤ run.len(); a band's count never exceeds the sources seen,
+                // and each band has four spare slots past them.
+                unsafe {
+                    let dx = _mm256_sub_pd(_mm256_loadu_pd(xs.as_ptr().add(i)), qx);
+                    let dy = _mm256_sub_pd(_mm256_loadu_pd(ys.as_ptr().add(i)), qy);
+                    let dz = _mm256_sub_pd(_mm256_loadu_pd(zs.as_ptr().add(i)), qz);
+                    let d2 =
+                        _mm256_fmadd_pd(dx, dx, _mm256_fmadd_pd(dy, dy, _mm256_mul_pd(dz, dz)));
+                    let c = _mm256_loadu_pd(cs.as_ptr().add(i));
+                    let near = _mm256_cmp_pd::<_CMP_LT_OQ>(d2, inner_cut4);
+                    let far = _mm256_andnot_pd(near, _mm256_cmp_pd::<_CMP_LT_OQ>(d2, max_cut4));
+                    let (near, far) = (_mm256_movemask_pd(near), _mm256_movemask_pd(far));
+                    let p = _mm256_loadu_si256(COMPACT[near as usize].as_ptr().cast());
+                    store_compacted(inner_d2.as_mut_ptr().add(inner), d2, p);
+                    store_compacted(inner_c.as_mut_ptr().add(inner), c, p);
+                    let p = _mm256_loadu_si256(COMPACT[far as usize].as_ptr().cast());
+                    store_compacted(outer_d2.as_mut_ptr().add(outer), d2, p);
+                    store_compacted(outer_c.as_mut_ptr().add(outer), c, p);
+                    inner += near.count_ones() as usize;
+                    outer += far.count_ones() as usize;
+                }
+            }
+            for i in whole..run.len() {
+                let d2 = DVec3::new(xs[i], ys[i], zs[i]).distance_squared(q);
+                inner_d2[inner] = d2;
+                inner_c[inner] = cs[i];
+                outer_d2[outer] = d2;
+                outer_c[outer] = cs[i];
+                let near = d2 < inner_cut;
+                inner += near as usize;
+                outer += (!near && d2 < max_cut) as usize;
+            }
+        }
+        // Padding sits at the largest cutoff, where every width weighs nothing.
+        let inner_padded = inner.div_ceil(4) * 4;
+        inner_d2[inner..inner_padded].fill(max_cut);
+        let outer_padded = outer.div_ceil(4) * 4;
+        outer_d2[outer..outer_padded].fill(max_cut);
+
+        let b_per_d2 = _mm256_set1_pd(kernel.b_per_d2);
+        let cut4 = cut.map(|c| _mm256_set1_pd(c));
+        let zero = _mm256_setzero_pd();
+        let mut den = [zero; 8];
+        let mut num = [zero; 8];
+        // SAFETY (both loops): i + 4 ≤ the padded length, within the bands.
+        for i in (0..inner_padded).step_by(4) {
+            unsafe {
+                let d2 = _mm256_loadu_pd(inner_d2.as_ptr().add(i));
+                let c = _mm256_loadu_pd(inner_c.as_ptr().add(i));
+                let b = exp_small(_mm256_mul_pd(d2, b_per_d2));
+                let b2 = mul(b, b);
+                let b4 = mul(b2, b2);
+                let b8 = mul(b4, b4);
+                let b16 = mul(b8, b8);
+                let q = mul(mul(b16, b8), b);
+                let b32 = mul(b16, b16);
+                let b128 = mul(mul(b32, b32), mul(b32, b32));
+                let p = mul(b128, b16);
+                let q2 = mul(q, q);
+                let q4 = mul(q2, q2);
+                let q8 = mul(q4, q4);
+                let q16 = mul(q8, q8);
+                let q32 = mul(q16, q16);
+                let q64 = mul(q32, q32);
+                let p2 = mul(p, p);
+                let w = [
+                    mul(mul(q64, q64), q16),
+                    q64,
+                    mul(q32, q4),
+                    mul(p2, p2),
+                    q16,
+                    mul(q8, q),
+                    p,
+                    q4,
+                ];
+                for k in 0..8 {
+                    let wk = _mm256_and_pd(w[k], _mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut4[k]));
+                    den[k] = _mm256_add_pd(den[k], wk);
+                    num[k] = _mm256_fmadd_pd(wk, c, num[k]);
+                }
+            }
+        }
+        for i in (0..outer_padded).step_by(4) {
+            unsafe {
+                let d2 = _mm256_loadu_pd(outer_d2.as_ptr().add(i));
+                let c = _mm256_loadu_pd(outer_c.as_ptr().add(i));
+                let b = exp_small(_mm256_mul_pd(d2, b_per_d2));
+                let b2 = mul(b, b);
+                let b4 = mul(b2, b2);
+                let b8 = mul(b4, b4);
+                let b16 = mul(b8, b8);
+                let q = mul(mul(b16, b8), b);
+                let b32 = mul(b16, b16);
+                let b128 = mul(mul(b32, b32), mul(b32, b32));
+                let p = mul(b128, b16);
+                let q2 = mul(q, q);
+                let q4 = mul(q2, q2);
+                let q8 = mul(q4, q4);
+                let w = [mul(q8, q), p, q4];
+                for (k, wk) in (INNER_WIDEST + 1..8).zip(w) {
+                    let wk = _mm256_and_pd(wk, _mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut4[k]));
+                    den[k] = _mm256_add_pd(den[k], wk);
+                    num[k] = _mm256_fmadd_pd(wk, c, num[k]);
+                }
+            }
+        }
+        let lanes = |v: __m256d| {
+            let mut out = [0.0; 4];
+            // SAFETY: `out` holds four f64.
+            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+            out
+        };
+        (den.map(lanes), num.map(lanes))
+    }
+}
 /// Average number of vertices within the largest cutoff (24ε) of a vertex, over up to 256
 /// vertices spread through the index range: the per-vertex cost of exact mode.
 pub(super) fn exact_pairs_per_vertex(points: &[DVec3], epsilon: f64) -> f64 {
@@ -171,4 +438,95 @@ pub(super) fn exact_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64
         reach,
         &ExactKernel::new(epsilon),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Points in a 1 × 1 × 0.3 slab from a fixed linear congruential sequence, with a smooth
+    /// curvature-like value each.
+    fn slab(count: usize) -> (Vec<DVec3>, Vec<f64>) {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let points: Vec<DVec3> = (0..count)
+            .map(|_| DVec3::new(next(), next(), 0.3 * next()))
+            .collect();
+        let value = points
+            .iter()
+            .map(|p| (7.0 * p.x).sin() + p.y * p.z)
+            .collect();
+        (points, value)
+    }
+
+    /// Σw and Σw·C per width at `q`, summed pair by pair with `f64::exp`.
+    fn direct_sums(points: &[DVec3], value: &[f64], q: DVec3, epsilon: f64) -> [(f64, f64); 8] {
+        WIDTHS.map(|k| {
+            let sigma = k * epsilon;
+            points
+                .iter()
+                .zip(value)
+                .filter(|(p, _)| p.distance(q) < 2.0 * sigma)
+                .fold((0.0, 0.0), |(den, num), (p, &c)| {
+                    let w = (-p.distance_squared(q) / (2.0 * sigma * sigma)).exp();
+                    (den + w, num + w * c)
+                })
+        })
+    }
+
+    /// Both builds of the kernel (portable, and AVX2 where the CPU has it) against the
+    /// definition summed directly, on queries whose neighbourhoods fill both bands and end
+    /// runs in partial lanes.
+    #[test]
+    fn banded_kernel_sums_match_the_direct_sums() {
+        let (points, value) = slab(6000);
+        let epsilon = 0.006;
+        let kernel = ExactKernel::new(epsilon);
+        let reach = 2.0 * WIDTHS[7] * epsilon;
+        let grid = Grid::new(&points, reach / 2.0);
+        let sources = Sources::new(&grid, &points, &value);
+        let mut scratch = ExactScratch::default();
+        let mut inner_band_sources = 0;
+        for q in points.iter().step_by(97).copied() {
+            let runs: Vec<_> = candidate_runs(&grid, q, q, reach)
+                .into_iter()
+                .map(|run| run.slots)
+                .collect();
+            let direct = direct_sums(&points, &value, q, epsilon);
+            inner_band_sources += points
+                .iter()
+                .filter(|p| p.distance_squared(q) < kernel.cutoff2[INNER_WIDEST])
+                .count();
+            let mut builds = vec![(
+                "portable",
+                kernel.query_portable(&mut scratch, q, &sources, &runs),
+            )];
+            #[cfg(target_arch = "x86_64")]
+            if super::super::grid::has_avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA.
+                let sums = unsafe { avx2::query(&kernel, &mut scratch, q, &sources, &runs) };
+                builds.push(("avx2", sums));
+            }
+            for (build, (den, num)) in builds {
+                for (k, &(den_direct, num_direct)) in direct.iter().enumerate() {
+                    let (den_k, num_k) = (den[k].iter().sum::<f64>(), num[k].iter().sum::<f64>());
+                    assert!(
+                        (den_k - den_direct).abs() <= 1e-12 * den_direct,
+                        "{build} width {k}: Σw {den_k} against {den_direct}"
+                    );
+                    assert!(
+                        (num_k - num_direct).abs() <= 1e-12 * den_direct,
+                        "{build} width {k}: Σw·C {num_k} against {num_direct}"
+                    );
+                }
+            }
+        }
+        // Every query sees itself; the slab is dense enough that the inner band holds more.
+        assert!(inner_band_sources > 10 * points.len().div_ceil(97));
+    }
 }

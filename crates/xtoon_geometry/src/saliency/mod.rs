@@ -84,12 +84,14 @@
 //! [`SaliencyMode::Exact`] evaluates the definition as written, in f64. Vertices are
 //! counting-sorted into a uniform grid of cells half the largest cutoff (2 · 12ε) wide. For
 //! each cell the runs of source cells within reach of the cell are listed once; each vertex
-//! then skips the runs out of its own reach and compacts the sources within 24ε. One such
-//! query serves all eight distinct widths (σᵢ and 2σᵢ): with u = d²/(2ε²) the weight of
-//! width kε is e^(−u/k²), and every k² divides 14400, so all eight weights are integer
-//! powers of b = e^(−u/14400): one degree-6 polynomial and 23 multiplications per pair, in
-//! four-lane loops that the compiler vectorises (built for AVX2 + FMA as well, chosen at run
-//! time). Cells are processed in parallel with rayon. Memory is O(n): the grid, a sorted
+//! then skips the runs out of its own reach and compacts the sources within 24ε into two
+//! bands: nearer than 12ε (an eighth of the volume), where all eight distinct widths (σᵢ
+//! and 2σᵢ) reach, and 12ε–24ε, where only 8ε, 10ε and 12ε do. With u = d²/(2ε²) the
+//! weight of width kε is e^(−u/k²), and every k² divides 14400, so all weights are integer
+//! powers of b = e^(−u/14400): one degree-6 polynomial and 23 multiplications per pair in
+//! the inner band, 14 in the outer, in four-lane loops (AVX2 + FMA intrinsics where the CPU
+//! has them, chosen at run time; plain Rust otherwise). Cells are processed in parallel
+//! with rayon. Memory is O(n): the grid, a sorted
 //! copy of positions and curvature, five values per vertex, and one scratch list per thread.
 //! The cost grows with the vertices within 24ε of each vertex, quadratically under
 //! refinement: about 750 pairs per vertex on nefertiti_lowres.
@@ -194,9 +196,10 @@ impl SaliencyMode {
 
 /// [`SaliencyMode::Auto`] runs exact below this many vertices within 24ε of a vertex per
 /// unit of `cells_per_sigma`. Measured break-even on nefertiti_lowres (750 pairs per
-/// vertex, `docs/saliency_results.md`): exact 0.106 s, fast 0.059, 0.127 and 0.240 s at 1,
-/// 2 and 4 cells per σ, so exact wins below about 420 × `cells_per_sigma` pairs.
-pub const AUTO_EXACT_PAIRS_PER_CELL_PER_SIGMA: f64 = 420.0;
+/// vertex, `docs/saliency_results.md`, 2026-12-21): exact 0.094 s, fast 0.075, 0.154 and
+/// 0.336 s at 1, 2 and 4 cells per σ, so exact wins below about 600 × `cells_per_sigma`
+/// pairs (the 1-cell figure; 610 and 670 at 2 and 4).
+pub const AUTO_EXACT_PAIRS_PER_CELL_PER_SIGMA: f64 = 600.0;
 
 /// Which per-vertex curvature the saliency measures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
