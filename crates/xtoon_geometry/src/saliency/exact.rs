@@ -406,23 +406,32 @@ mod avx2 {
         (den.map(lanes), num.map(lanes))
     }
 }
-/// Average number of vertices within the largest cutoff (24ε) of a vertex, over up to 256
-/// vertices spread through the index range: the per-vertex cost of exact mode.
-pub(super) fn exact_pairs_per_vertex(points: &[DVec3], epsilon: f64) -> f64 {
+/// Whether the average number of vertices within the largest cutoff (24ε) of a vertex, over
+/// up to 256 vertices spread through the index range, is below `limit`: whether exact mode's
+/// per-vertex cost is. Counting stops as soon as the total reaches the limit, so on a dense
+/// mesh (where the answer is no) the estimate costs a fraction of a full count.
+pub(super) fn exact_pairs_per_vertex_below(points: &[DVec3], epsilon: f64, limit: f64) -> bool {
     let reach = 2.0 * WIDTHS[7] * epsilon;
     let grid = Grid::new(points, reach / 2.0);
     let samples = points.len().min(256);
-    let total: usize = (0..samples)
-        .map(|i| {
-            let q = points[i * points.len() / samples];
-            candidate_runs(&grid, q, q, reach)
+    if samples == 0 {
+        return true;
+    }
+    let budget = limit * samples as f64;
+    let mut total = 0usize;
+    for i in 0..samples {
+        let q = points[i * points.len() / samples];
+        for run in candidate_runs(&grid, q, q, reach) {
+            total += grid.order[run.slots]
                 .iter()
-                .flat_map(|run| &grid.order[run.slots.clone()])
                 .filter(|&&j| points[j as usize].distance_squared(q) < reach * reach)
-                .count()
-        })
-        .sum();
-    total as f64 / samples.max(1) as f64
+                .count();
+            if total as f64 >= budget {
+                return false;
+            }
+        }
+    }
+    (total as f64) < budget
 }
 
 /// Per-vertex |G(σᵢ) − G(2σᵢ)| for the five scales, summing over every vertex in range.

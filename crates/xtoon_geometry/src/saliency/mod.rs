@@ -136,7 +136,7 @@ use rayon::prelude::*;
 
 use crate::mesh::{PARALLEL_MIN, par_map};
 use crate::{CurvatureMethod, SurfaceMesh};
-use exact::{exact_pairs_per_vertex, exact_scale_maps};
+use exact::{exact_pairs_per_vertex_below, exact_scale_maps};
 use fast::fast_scale_maps;
 use frame::{PrincipalFrame, principal_box_diagonal};
 
@@ -399,7 +399,7 @@ pub fn mesh_saliency(
     let mode = match options.mode {
         SaliencyMode::Auto { cells_per_sigma } => {
             let threshold = AUTO_EXACT_PAIRS_PER_CELL_PER_SIGMA * cells_per_sigma;
-            if exact_pairs_per_vertex(&points, epsilon) < threshold {
+            if exact_pairs_per_vertex_below(&points, epsilon, threshold) {
                 SaliencyMode::Exact
             } else {
                 SaliencyMode::Fast { cells_per_sigma }
