@@ -2,7 +2,8 @@
 //! `cargo bench -p xtoon_geometry --bench saliency`.
 //!
 //! - `exact/nefertiti_lowres`: the 35,002-vertex shared mesh (needs `XTOON_MESHES`); the
-//!   target is about 0.2 s, 50× a vectorised numpy/scipy exact implementation's 10.1 s.
+//!   target is 50× a vectorised numpy/scipy exact implementation measured in the same run
+//!   (`tools/saliency/compare.sh`; about 0.1 s against 6.6 s on 2026-12-21).
 //! - `fast/ellipsoid_540k`: an analytic 540,002-vertex ellipsoid (about the same normalised
 //!   area as nefertiti, 0.86 against 0.83); the target is ≤ 1.5 s on two cores.
 //! - `exact/ellipsoid_35k` and `fast/ellipsoid_35k`: analytic stand-ins that run without the
