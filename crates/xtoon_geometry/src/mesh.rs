@@ -524,7 +524,8 @@ fn morton(cell: [u64; 3]) -> u64 {
 
 /// Stable least-significant-digit radix sort of `data` by its bits `32..32 + key_bits` (the
 /// low 32 bits are a payload that keeps its order among equal keys), 10 bits a pass; digits
-/// every element shares are skipped. Linear in the length; histograms count in parallel.
+/// every element shares are skipped. Linear in the length, and parallel
+/// ([`stable_bucket_scatter`]).
 fn radix_sort_high(mut data: Vec<u64>, key_bits: u32) -> Vec<u64> {
     const BITS: u32 = 10;
     const BUCKETS: usize = 1 << BITS;
@@ -536,43 +537,65 @@ fn radix_sort_high(mut data: Vec<u64>, key_bits: u32) -> Vec<u64> {
     let mut shift = 32;
     while shift < 32 + key_bits {
         let pass_shift = shift;
-        let digit = move |e: u64| ((e >> pass_shift) as usize) & (BUCKETS - 1);
+        let digit = move |e: &u64| ((e >> pass_shift) as usize) & (BUCKETS - 1);
         shift += BITS;
-        let histogram = data
-            .par_chunks(VERTEX_CHUNK)
-            .map(|chunk| {
-                let mut h = vec![0u32; BUCKETS];
-                for &e in chunk {
-                    h[digit(e)] += 1;
-                }
-                h
-            })
-            .reduce(
-                || vec![0u32; BUCKETS],
-                |mut a, b| {
-                    for (x, y) in a.iter_mut().zip(&b) {
-                        *x += y;
-                    }
-                    a
-                },
-            );
-        if histogram.iter().any(|&c| c as usize == data.len()) {
-            continue;
+        if stable_bucket_scatter(&data, BUCKETS, digit, &mut scratch) {
+            std::mem::swap(&mut data, &mut scratch);
         }
-        let mut next = vec![0u32; BUCKETS];
-        let mut running = 0;
-        for (slot, &count) in next.iter_mut().zip(&histogram) {
-            *slot = running;
-            running += count;
-        }
-        for &e in &data {
-            let slot = &mut next[digit(e)];
-            scratch[*slot as usize] = e;
-            *slot += 1;
-        }
-        std::mem::swap(&mut data, &mut scratch);
     }
     data
+}
+
+/// Writes `items` into `out` (as long) grouped by `bucket` (below `buckets`), in input order
+/// within a bucket: a stable counting sort. Counts and scatters in parallel over fixed
+/// blocks of [`VERTEX_CHUNK`] items, each block into its own stretch of every bucket, so the
+/// result is the same on any number of threads. Returns false, writing nothing, when every
+/// item is in one bucket (the order would not change).
+fn stable_bucket_scatter<T: Copy + Send + Sync>(
+    items: &[T],
+    buckets: usize,
+    bucket: impl Fn(&T) -> usize + Sync,
+    out: &mut [T],
+) -> bool {
+    let histograms: Vec<Vec<u32>> = items
+        .par_chunks(VERTEX_CHUNK)
+        .map(|block| {
+            let mut h = vec![0u32; buckets];
+            for item in block {
+                h[bucket(item)] += 1;
+            }
+            h
+        })
+        .collect();
+    let all_in_one = (0..buckets)
+        .any(|b| histograms.iter().map(|h| h[b] as usize).sum::<usize>() == items.len());
+    if all_in_one {
+        return false;
+    }
+    // Buckets in order, each split among the blocks in block order.
+    let mut targets: Vec<Vec<&mut [T]>> = (0..histograms.len())
+        .map(|_| Vec::with_capacity(buckets))
+        .collect();
+    let mut rest = out;
+    for b in 0..buckets {
+        for (block, h) in histograms.iter().enumerate() {
+            let (slice, tail) = std::mem::take(&mut rest).split_at_mut(h[b] as usize);
+            targets[block].push(slice);
+            rest = tail;
+        }
+    }
+    items
+        .par_chunks(VERTEX_CHUNK)
+        .zip(targets.into_par_iter())
+        .for_each(|(block, mut targets)| {
+            let mut filled = vec![0usize; buckets];
+            for item in block {
+                let b = bucket(item);
+                targets[b][filled[b]] = *item;
+                filled[b] += 1;
+            }
+        });
+    true
 }
 
 /// Merges coincident positions and numbers the surface vertices in a spatial order.
@@ -732,20 +755,12 @@ fn grouped_by_chunk(faces: Vec<[u32; 3]>, n: usize) -> Vec<[u32; 3]> {
     {
         return faces;
     }
-    let mut next = vec![0usize; chunks + 1];
-    for f in &faces {
-        next[home_chunk(f) + 1] += 1;
-    }
-    for c in 0..chunks {
-        next[c + 1] += next[c];
-    }
     let mut grouped = vec![[0u32; 3]; faces.len()];
-    for f in &faces {
-        let slot = &mut next[home_chunk(f)];
-        grouped[*slot] = *f;
-        *slot += 1;
+    if stable_bucket_scatter(&faces, chunks, home_chunk, &mut grouped) {
+        grouped
+    } else {
+        faces
     }
-    grouped
 }
 
 /// For faces grouped by chunk: where each vertex chunk's own faces start, and per chunk
@@ -755,27 +770,41 @@ fn chunk_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
     let offsets: Vec<u32> = (0..=chunks)
         .map(|c| faces.partition_point(|f| home_chunk(f) < c) as u32)
         .collect();
-    let mut spanning: Vec<Vec<u32>> = vec![Vec::new(); chunks];
-    if chunks > 1 {
-        for (fi, f) in faces.iter().enumerate() {
-            let home = home_chunk(f);
-            let mut reached = [0usize; 3];
-            for (slot, &v) in reached.iter_mut().zip(f) {
-                *slot = v as usize / VERTEX_CHUNK;
-            }
-            reached.sort_unstable();
-            for (k, &c) in reached.iter().enumerate() {
-                if c != home && (k == 0 || reached[k - 1] != c) {
-                    spanning[c].push(fi as u32);
+    // Per block of faces (in parallel), the faces reaching into each chunk; then per chunk
+    // the blocks' lists in block order, so the result does not depend on the threads.
+    let per_block: Vec<Vec<Vec<u32>>> = if chunks > 1 {
+        faces
+            .par_chunks(VERTEX_CHUNK)
+            .enumerate()
+            .map(|(block, block_faces)| {
+                let mut spanning: Vec<Vec<u32>> = vec![Vec::new(); chunks];
+                for (k, f) in block_faces.iter().enumerate() {
+                    let home = home_chunk(f);
+                    let mut reached = [0usize; 3];
+                    for (slot, &v) in reached.iter_mut().zip(f) {
+                        *slot = v as usize / VERTEX_CHUNK;
+                    }
+                    reached.sort_unstable();
+                    for (r, &c) in reached.iter().enumerate() {
+                        if c != home && (r == 0 || reached[r - 1] != c) {
+                            spanning[c].push((block * VERTEX_CHUNK + k) as u32);
+                        }
+                    }
                 }
-            }
-        }
-    }
+                spanning
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let mut spanning_offsets = Vec::with_capacity(chunks + 1);
     spanning_offsets.push(0u32);
-    let mut spanning_faces = Vec::with_capacity(spanning.iter().map(Vec::len).sum());
-    for list in spanning {
-        spanning_faces.extend_from_slice(&list);
+    let total = per_block.iter().flatten().map(Vec::len).sum();
+    let mut spanning_faces = Vec::with_capacity(total);
+    for c in 0..chunks {
+        for block in &per_block {
+            spanning_faces.extend_from_slice(&block[c]);
+        }
         spanning_offsets.push(spanning_faces.len() as u32);
     }
     (offsets, spanning_offsets, spanning_faces)
