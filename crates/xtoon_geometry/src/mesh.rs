@@ -726,11 +726,41 @@ fn non_degenerate_faces(positions: &[DVec3], map: &[u32], indices: &[u32]) -> Ve
         let twice_area_sq = (b - a).cross(c - a).length_squared();
         (twice_area_sq > 1e-24 * longest * longest && twice_area_sq > 0.0).then_some(f)
     };
-    if indices.len() >= 3 * PARALLEL_MIN {
-        indices.par_chunks_exact(3).filter_map(keep).collect()
+    // Each block of triangles writes the faces it keeps to the front of its own block of the
+    // output, then the blocks close ranks in order: no growing or concatenated vectors (which
+    // cost more than the test itself), and the same result on any number of threads.
+    let mut faces = vec![[0u32; 3]; indices.len() / 3];
+    let compact = |(out, triangles): (&mut [[u32; 3]], &[u32])| {
+        let mut kept = 0;
+        for t in triangles.chunks_exact(3) {
+            if let Some(f) = keep(t) {
+                out[kept] = f;
+                kept += 1;
+            }
+        }
+        kept
+    };
+    let kept: Vec<usize> = if indices.len() >= 3 * PARALLEL_MIN {
+        faces
+            .par_chunks_mut(VERTEX_CHUNK)
+            .zip(indices.par_chunks(3 * VERTEX_CHUNK))
+            .map(compact)
+            .collect()
     } else {
-        indices.chunks_exact(3).filter_map(keep).collect()
+        faces
+            .chunks_mut(VERTEX_CHUNK)
+            .zip(indices.chunks(3 * VERTEX_CHUNK))
+            .map(compact)
+            .collect()
+    };
+    let mut end = 0;
+    for (block, &count) in kept.iter().enumerate() {
+        let start = block * VERTEX_CHUNK;
+        faces.copy_within(start..start + count, end);
+        end += count;
     }
+    faces.truncate(end);
+    faces
 }
 
 #[inline]
@@ -810,6 +840,56 @@ fn chunk_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
     (offsets, spanning_offsets, spanning_faces)
 }
 
+/// The 1-ring of a vertex inside a closed manifold fan, or None. `candidates` holds the next
+/// corners of the vertex's faces, then their previous corners (as many). In a closed fan
+/// every neighbour is the next corner of exactly one face and the previous corner of exactly
+/// one: then both halves, sorted, are the same strictly increasing list, which is the ring.
+/// Two sorts of half the length are cheaper than one of all, and most vertices take this path.
+fn closed_fan(candidates: &mut [u32]) -> Option<&[u32]> {
+    let (next, previous) = candidates.split_at_mut(candidates.len() / 2);
+    insertion_sort(next);
+    insertion_sort(previous);
+    (next == previous && next.windows(2).all(|w| w[0] < w[1])).then_some(&*next)
+}
+
+/// Appends the distinct values of `candidates` (sorting it) to `ring`, in increasing order;
+/// returns whether any appears other than exactly twice (an open boundary or non-manifold
+/// edge at the vertex: each neighbour across a manifold interior edge is the next corner of
+/// one face and the previous corner of another).
+fn distinct_neighbors(candidates: &mut [u32], ring: &mut Vec<u32>) -> bool {
+    candidates.sort_unstable();
+    let mut on_boundary = false;
+    let mut k = 0;
+    while k < candidates.len() {
+        let w = candidates[k];
+        let mut count = 0;
+        while k < candidates.len() && candidates[k] == w {
+            count += 1;
+            k += 1;
+        }
+        on_boundary |= count != 2;
+        ring.push(w);
+    }
+    on_boundary
+}
+
+/// Sorts a short slice (a vertex's faces: about six); long ones go to the standard sort.
+fn insertion_sort(values: &mut [u32]) {
+    if values.len() > 16 {
+        values.sort_unstable();
+        return;
+    }
+    for i in 1..values.len() {
+        let v = values[i];
+        let mut j = i;
+        while j > 0 && values[j - 1] > v {
+            values[j] = values[j - 1];
+            j -= 1;
+        }
+        values[j] = v;
+    }
+}
+
 impl SurfaceMesh {
     /// Distinct 1-ring neighbours per vertex (in increasing order), and whether the vertex
     /// touches an edge that does not have exactly two faces (open boundary or
@@ -835,15 +915,19 @@ impl SurfaceMesh {
             for i in 0..len {
                 offsets[i + 1] += offsets[i];
             }
+            // Each vertex's stretch holds, per face around it, the next corner in its first
+            // half and the previous corner in its second half.
             let mut fill = offsets[..len].to_vec();
             let mut candidates = vec![0u32; offsets[len] as usize];
             for face in this.chunk_faces(chunk) {
                 for (c, &v) in face.iter().enumerate() {
                     if owned.contains(&v) {
-                        let slot = &mut fill[(v - owned.start) as usize];
+                        let i = (v - owned.start) as usize;
+                        let half = (offsets[i + 1] - offsets[i]) / 2;
+                        let slot = &mut fill[i];
                         candidates[*slot as usize] = face[(c + 1) % 3];
-                        candidates[*slot as usize + 1] = face[(c + 2) % 3];
-                        *slot += 2;
+                        candidates[(*slot + half) as usize] = face[(c + 2) % 3];
+                        *slot += 1;
                     }
                 }
             }
@@ -852,21 +936,13 @@ impl SurfaceMesh {
             let mut ring_out = Vec::with_capacity(candidates.len() / 2 + len);
             for i in 0..len {
                 let ring = &mut candidates[offsets[i] as usize..offsets[i + 1] as usize];
-                ring.sort_unstable();
-                // Each neighbour across a manifold interior edge appears exactly twice.
-                let mut on_boundary = false;
                 let before = ring_out.len();
-                let mut k = 0;
-                while k < ring.len() {
-                    let w = ring[k];
-                    let mut count = 0;
-                    while k < ring.len() && ring[k] == w {
-                        count += 1;
-                        k += 1;
-                    }
-                    on_boundary |= count != 2;
-                    ring_out.push(w);
-                }
+                let on_boundary = if let Some(fan) = closed_fan(ring) {
+                    ring_out.extend_from_slice(fan);
+                    false
+                } else {
+                    distinct_neighbors(ring, &mut ring_out)
+                };
                 counts.push((ring_out.len() - before) as u32);
                 boundary.push(on_boundary);
             }

@@ -289,3 +289,73 @@ fn gallery_shapes_are_closed_and_have_the_expected_curvature_sign() {
         );
     }
 }
+
+/// Every vertex's 1-ring and boundary flag against a direct count over the faces, on a mesh
+/// large enough to be reordered and built in several chunks, with open boundaries (a
+/// cylinder's rims and a hole), a non-manifold fin and a high-valence fan.
+#[test]
+fn rings_and_boundary_flags_match_a_direct_count() {
+    let cylinder = tessellate(
+        Surface::Cylinder {
+            radius: 0.3,
+            length: 1.0,
+        },
+        400,
+        200,
+        Tessellation::Jittered { amount: 0.3 },
+        7,
+    );
+    let mut positions = cylinder.positions.clone();
+    // A hole: drop every tenth triangle of one band.
+    let mut indices: Vec<u32> = cylinder
+        .indices
+        .chunks_exact(3)
+        .enumerate()
+        .filter(|(t, _)| !(20_000..20_600).contains(t) || t % 10 != 0)
+        .flat_map(|(_, f)| f.to_vec())
+        .collect();
+    // A fin: a third face on an interior edge, to a new vertex off the surface.
+    let (a, b) = (indices[3 * 50_000], indices[3 * 50_000 + 1]);
+    positions.push(Vec3::new(0.0, 0.0, 0.0));
+    indices.extend([a, b, positions.len() as u32 - 1]);
+    // A fan of 40 triangles around one new vertex.
+    let centre = positions.len() as u32;
+    positions.push(Vec3::new(2.0, 0.0, 0.0));
+    for k in 0..40 {
+        let angle = |k: u32| std::f32::consts::TAU * k as f32 / 40.0;
+        positions.push(Vec3::new(2.0, angle(k).cos(), angle(k).sin()));
+        let (this, next) = (centre + 1 + k, centre + 1 + (k + 1) % 40);
+        indices.extend([centre, this, next]);
+    }
+    let mesh = SurfaceMesh::new(&positions, &indices).expect("valid mesh");
+    assert!(mesh.vertex_count() > 2 * 32_768);
+
+    let n = mesh.vertex_count();
+    let mut rings: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut edges: std::collections::HashMap<(u32, u32), u32> = Default::default();
+    for f in mesh.faces() {
+        for c in 0..3 {
+            let (v, w) = (f[c], f[(c + 1) % 3]);
+            rings[v as usize].push(w);
+            rings[w as usize].push(v);
+            *edges.entry((v.min(w), v.max(w))).or_default() += 1;
+        }
+    }
+    let mut expected_boundary = vec![false; n];
+    for (&(v, w), &count) in &edges {
+        if count != 2 {
+            expected_boundary[v as usize] = true;
+            expected_boundary[w as usize] = true;
+        }
+    }
+    for (v, ring) in rings.iter_mut().enumerate() {
+        ring.sort_unstable();
+        ring.dedup();
+        assert_eq!(mesh.neighbors(v), &ring[..], "ring of vertex {v}");
+    }
+    assert_eq!(mesh.boundary_vertices(), &expected_boundary[..]);
+    let flagged = expected_boundary.iter().filter(|&&b| b).count();
+    // Two rims of 400, the hole's edges, the fin's and the fan's rim.
+    assert!(flagged > 800 + 40, "{flagged} boundary vertices");
+    assert!(rings.iter().any(|r| r.len() == 40));
+}
