@@ -890,6 +890,10 @@ fn insertion_sort(values: &mut [u32]) {
     }
 }
 
+/// One vertex chunk's rings: the neighbours, where each owned vertex's ring ends in them,
+/// and the owned vertices' boundary flags.
+type ChunkRings = (Vec<u32>, Vec<u32>, Vec<bool>);
+
 impl SurfaceMesh {
     /// Distinct 1-ring neighbours per vertex (in increasing order), and whether the vertex
     /// touches an edge that does not have exactly two faces (open boundary or
@@ -931,42 +935,51 @@ impl SurfaceMesh {
                     }
                 }
             }
-            let mut counts = Vec::with_capacity(len);
+            // Where each owned vertex's ring ends in the chunk's `ring_out`.
+            let mut ends = Vec::with_capacity(len);
             let mut boundary = Vec::with_capacity(len);
             let mut ring_out = Vec::with_capacity(candidates.len() / 2 + len);
             for i in 0..len {
                 let ring = &mut candidates[offsets[i] as usize..offsets[i + 1] as usize];
-                let before = ring_out.len();
                 let on_boundary = if let Some(fan) = closed_fan(ring) {
                     ring_out.extend_from_slice(fan);
                     false
                 } else {
                     distinct_neighbors(ring, &mut ring_out)
                 };
-                counts.push((ring_out.len() - before) as u32);
+                ends.push(ring_out.len() as u32);
                 boundary.push(on_boundary);
             }
-            (ring_out, counts, boundary)
+            (ring_out, ends, boundary)
         };
         let chunks = n.div_ceil(VERTEX_CHUNK);
-        let parts: Vec<(Vec<u32>, Vec<u32>, Vec<bool>)> = if chunks > 1 {
+        let parts: Vec<ChunkRings> = if chunks > 1 {
             (0..chunks).into_par_iter().map(build).collect()
         } else {
             (0..chunks).map(build).collect()
         };
-        let mut offsets = Vec::with_capacity(n + 1);
-        offsets.push(0u32);
-        let mut neighbors = Vec::with_capacity(parts.iter().map(|p| p.0.len()).sum());
-        let mut boundary = Vec::with_capacity(n);
-        for (ring, counts, on_boundary) in parts {
-            neighbors.extend_from_slice(&ring);
-            let mut total = *offsets.last().expect("starts with 0");
-            for count in counts {
-                total += count;
-                offsets.push(total);
-            }
-            boundary.extend_from_slice(&on_boundary);
+        // The chunks' rings concatenated, each chunk copying its own part in parallel.
+        let mut neighbors = vec![0u32; parts.iter().map(|p| p.0.len()).sum()];
+        let mut offsets = vec![0u32; n + 1];
+        let mut destinations = Vec::with_capacity(chunks);
+        let (mut rest, mut base) = (&mut neighbors[..], 0u32);
+        for part in &parts {
+            let (destination, tail) = std::mem::take(&mut rest).split_at_mut(part.0.len());
+            destinations.push((destination, base));
+            base += part.0.len() as u32;
+            rest = tail;
         }
+        parts
+            .par_iter()
+            .zip(destinations)
+            .zip(offsets[1..].par_chunks_mut(VERTEX_CHUNK))
+            .for_each(|((part, (destination, base)), ends)| {
+                destination.copy_from_slice(&part.0);
+                for (end, &local) in ends.iter_mut().zip(&part.1) {
+                    *end = base + local;
+                }
+            });
+        let boundary = parts.iter().flat_map(|p| p.2.iter().copied()).collect();
         self.neighbor_offsets = offsets;
         self.neighbors = neighbors;
         self.boundary = boundary;
