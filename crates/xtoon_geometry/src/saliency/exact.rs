@@ -114,7 +114,8 @@ impl ExactKernel {
     }
 
     /// The per-width sums in plain Rust, for CPUs without AVX2 + FMA. Same bands and lane
-    /// layout as the AVX2 path, so both sum in the same order.
+    /// layout as the AVX2 path, so both sum in the same order (rounding differs: no fused
+    /// multiply-adds here, which would be a library call without the FMA instructions).
     fn query_portable(
         &self,
         scratch: &mut ExactScratch,
@@ -156,7 +157,7 @@ impl ExactKernel {
                 for k in 0..8 {
                     let wk = if d[lane] < self.cutoff2[k] { w[k] } else { 0.0 };
                     den[k][lane] += wk;
-                    num[k][lane] = wk.mul_add(c[lane], num[k][lane]);
+                    num[k][lane] += wk * c[lane];
                 }
             }
         }
@@ -169,7 +170,7 @@ impl ExactKernel {
                 for (k, wk) in (INNER_WIDEST + 1..8).zip(w) {
                     let wk = if d[lane] < self.cutoff2[k] { wk } else { 0.0 };
                     den[k][lane] += wk;
-                    num[k][lane] = wk.mul_add(c[lane], num[k][lane]);
+                    num[k][lane] += wk * c[lane];
                 }
             }
         }
@@ -267,6 +268,44 @@ mod avx2 {
         _mm256_mul_pd(a, b)
     }
 
+    /// q = b²⁵, q⁴, q⁸ and p = b¹⁴⁴ for b = e^(d² · `b_per_d2`) (see [`ExactKernel`]): the
+    /// outer band's weights need these, and the inner band's start from them.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn powers(d2: __m256d, b_per_d2: __m256d) -> [__m256d; 4] {
+        let b = exp_small(mul(d2, b_per_d2));
+        let b2 = mul(b, b);
+        let b4 = mul(b2, b2);
+        let b8 = mul(b4, b4);
+        let b16 = mul(b8, b8);
+        let q = mul(mul(b16, b8), b);
+        let b32 = mul(b16, b16);
+        let b128 = mul(mul(b32, b32), mul(b32, b32));
+        let p = mul(b128, b16);
+        let q2 = mul(q, q);
+        let q4 = mul(q2, q2);
+        [q, q4, mul(q4, q4), p]
+    }
+
+    /// Adds the weights `w` of widths `first..first + N`, each zero at and beyond its cutoff,
+    /// and their products with the curvatures `c`, to the per-width sums (Σw, Σw·C).
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn accumulate<const N: usize>(
+        (den, num): &mut ([__m256d; 8], [__m256d; 8]),
+        first: usize,
+        w: [__m256d; N],
+        d2: __m256d,
+        c: __m256d,
+        cut4: &[__m256d; 8],
+    ) {
+        for (k, wk) in (first..first + N).zip(w) {
+            let wk = _mm256_and_pd(wk, _mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut4[k]));
+            den[k] = _mm256_add_pd(den[k], wk);
+            num[k] = _mm256_fmadd_pd(wk, c, num[k]);
+        }
+    }
+
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn query(
         kernel: &ExactKernel,
@@ -332,71 +371,46 @@ mod avx2 {
 
         let b_per_d2 = _mm256_set1_pd(kernel.b_per_d2);
         let cut4 = cut.map(|c| _mm256_set1_pd(c));
-        let zero = _mm256_setzero_pd();
-        let mut den = [zero; 8];
-        let mut num = [zero; 8];
+        let mut sums = ([_mm256_setzero_pd(); 8], [_mm256_setzero_pd(); 8]);
         // SAFETY (both loops): i + 4 ≤ the padded length, within the bands.
         for i in (0..inner_padded).step_by(4) {
-            unsafe {
+            let (d2, c) = unsafe {
                 let d2 = _mm256_loadu_pd(inner_d2.as_ptr().add(i));
-                let c = _mm256_loadu_pd(inner_c.as_ptr().add(i));
-                let b = exp_small(_mm256_mul_pd(d2, b_per_d2));
-                let b2 = mul(b, b);
-                let b4 = mul(b2, b2);
-                let b8 = mul(b4, b4);
-                let b16 = mul(b8, b8);
-                let q = mul(mul(b16, b8), b);
-                let b32 = mul(b16, b16);
-                let b128 = mul(mul(b32, b32), mul(b32, b32));
-                let p = mul(b128, b16);
-                let q2 = mul(q, q);
-                let q4 = mul(q2, q2);
-                let q8 = mul(q4, q4);
-                let q16 = mul(q8, q8);
-                let q32 = mul(q16, q16);
-                let q64 = mul(q32, q32);
-                let p2 = mul(p, p);
-                let w = [
-                    mul(mul(q64, q64), q16),
-                    q64,
-                    mul(q32, q4),
-                    mul(p2, p2),
-                    q16,
-                    mul(q8, q),
-                    p,
-                    q4,
-                ];
-                for k in 0..8 {
-                    let wk = _mm256_and_pd(w[k], _mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut4[k]));
-                    den[k] = _mm256_add_pd(den[k], wk);
-                    num[k] = _mm256_fmadd_pd(wk, c, num[k]);
-                }
-            }
+                (d2, _mm256_loadu_pd(inner_c.as_ptr().add(i)))
+            };
+            let [q, q4, q8, p] = powers(d2, b_per_d2);
+            let q16 = mul(q8, q8);
+            let q32 = mul(q16, q16);
+            let q64 = mul(q32, q32);
+            let p2 = mul(p, p);
+            let w = [
+                mul(mul(q64, q64), q16),
+                q64,
+                mul(q32, q4),
+                mul(p2, p2),
+                q16,
+                mul(q8, q),
+                p,
+                q4,
+            ];
+            accumulate(&mut sums, 0, w, d2, c, &cut4);
         }
         for i in (0..outer_padded).step_by(4) {
-            unsafe {
+            let (d2, c) = unsafe {
                 let d2 = _mm256_loadu_pd(outer_d2.as_ptr().add(i));
-                let c = _mm256_loadu_pd(outer_c.as_ptr().add(i));
-                let b = exp_small(_mm256_mul_pd(d2, b_per_d2));
-                let b2 = mul(b, b);
-                let b4 = mul(b2, b2);
-                let b8 = mul(b4, b4);
-                let b16 = mul(b8, b8);
-                let q = mul(mul(b16, b8), b);
-                let b32 = mul(b16, b16);
-                let b128 = mul(mul(b32, b32), mul(b32, b32));
-                let p = mul(b128, b16);
-                let q2 = mul(q, q);
-                let q4 = mul(q2, q2);
-                let q8 = mul(q4, q4);
-                let w = [mul(q8, q), p, q4];
-                for (k, wk) in (INNER_WIDEST + 1..8).zip(w) {
-                    let wk = _mm256_and_pd(wk, _mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut4[k]));
-                    den[k] = _mm256_add_pd(den[k], wk);
-                    num[k] = _mm256_fmadd_pd(wk, c, num[k]);
-                }
-            }
+                (d2, _mm256_loadu_pd(outer_c.as_ptr().add(i)))
+            };
+            let [q, q4, q8, p] = powers(d2, b_per_d2);
+            accumulate(
+                &mut sums,
+                INNER_WIDEST + 1,
+                [mul(q8, q), p, q4],
+                d2,
+                c,
+                &cut4,
+            );
         }
+        let (den, num) = sums;
         let lanes = |v: __m256d| {
             let mut out = [0.0; 4];
             // SAFETY: `out` holds four f64.
