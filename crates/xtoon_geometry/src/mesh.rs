@@ -170,6 +170,8 @@ pub(crate) const PARALLEL_MIN: usize = 4096;
 /// number of threads. Large enough that the faces two chunks share (which both process) are
 /// a few per cent in the spatial vertex order, small enough for 2M vertices to make 64 tasks.
 pub(crate) const VERTEX_CHUNK: usize = 1 << 15;
+// Input below PARALLEL_MIN fits in one chunk (`non_degenerate_faces` relies on it).
+const _: () = assert!(PARALLEL_MIN <= VERTEX_CHUNK);
 
 impl SurfaceMesh {
     /// Validates, welds with default [`WeldOptions`] and prepares `positions`/`indices`
@@ -747,11 +749,8 @@ fn non_degenerate_faces(positions: &[DVec3], map: &[u32], indices: &[u32]) -> Ve
             .map(compact)
             .collect()
     } else {
-        faces
-            .chunks_mut(VERTEX_CHUNK)
-            .zip(indices.chunks(3 * VERTEX_CHUNK))
-            .map(compact)
-            .collect()
+        // Fewer triangles than PARALLEL_MIN < VERTEX_CHUNK: one block.
+        vec![compact((&mut faces[..], indices))]
     };
     let mut end = 0;
     for (block, &count) in kept.iter().enumerate() {

@@ -73,6 +73,35 @@ impl ExactScratch {
     }
 }
 
+/// Appends one source to the band its squared distance `d2` falls in (`bands` as
+/// [`ExactScratch::bands`] gives them, `filled` their counts), to none beyond `max_cut`: both
+/// bands are written and only the right count moves on, so there is no branch.
+#[inline(always)]
+fn push_banded(
+    bands: &mut [&mut [f64]; 4],
+    filled: &mut [usize; 2],
+    (d2, c): (f64, f64),
+    inner_cut: f64,
+    max_cut: f64,
+) {
+    bands[0][filled[0]] = d2;
+    bands[1][filled[0]] = c;
+    bands[2][filled[1]] = d2;
+    bands[3][filled[1]] = c;
+    let near = d2 < inner_cut;
+    filled[0] += near as usize;
+    filled[1] += (!near && d2 < max_cut) as usize;
+}
+
+/// Pads both bands to whole lanes with entries at the largest cutoff `max_cut`, where every
+/// width weighs nothing; returns their padded lengths.
+fn pad_bands(bands: &mut [&mut [f64]; 4], filled: [usize; 2], max_cut: f64) -> [usize; 2] {
+    let padded = filled.map(|n| n.div_ceil(LANES) * LANES);
+    bands[0][filled[0]..padded[0]].fill(max_cut);
+    bands[2][filled[1]..padded[1]].fill(max_cut);
+    padded
+}
+
 /// Per width, the sums Σw and Σw·C in `LANES` partial sums each.
 type LaneSums = ([[f64; LANES]; 8], [[f64; LANES]; 8]);
 
@@ -126,26 +155,17 @@ impl ExactKernel {
         const L: usize = LANES;
         let (inner_cut, max_cut) = (self.cutoff2[INNER_WIDEST], self.cutoff2[7]);
         let mut distances = std::mem::take(&mut scratch.run_d2);
-        let [inner_d2, inner_c, outer_d2, outer_c] = scratch.bands(compacted_len(runs));
-        let (mut inner, mut outer) = (0, 0);
+        let mut bands = scratch.bands(compacted_len(runs));
+        let mut filled = [0usize; 2];
         for run in runs {
             // Distances first, in a loop that vectorises; then the compaction.
             s.squared_distances(q, run.clone(), &mut distances);
             for (&d2, &c) in distances.iter().zip(&s.value[run.clone()]) {
-                inner_d2[inner] = d2;
-                inner_c[inner] = c;
-                outer_d2[outer] = d2;
-                outer_c[outer] = c;
-                let near = d2 < inner_cut;
-                inner += near as usize;
-                outer += (!near && d2 < max_cut) as usize;
+                push_banded(&mut bands, &mut filled, (d2, c), inner_cut, max_cut);
             }
         }
-        // Padding sits at the largest cutoff, where every width weighs nothing.
-        let inner_padded = inner.div_ceil(L) * L;
-        inner_d2[inner..inner_padded].fill(max_cut);
-        let outer_padded = outer.div_ceil(L) * L;
-        outer_d2[outer..outer_padded].fill(max_cut);
+        let [inner_padded, outer_padded] = pad_bands(&mut bands, filled, max_cut);
+        let [inner_d2, inner_c, outer_d2, outer_c] = bands;
         let mut den = [[0.0f64; L]; 8];
         let mut num = [[0.0f64; L]; 8];
         for (d, c) in inner_d2[..inner_padded]
@@ -218,7 +238,9 @@ mod avx2 {
     use glam::DVec3;
 
     use super::super::grid::{LANES, Sources, compacted_len};
-    use super::{EXP_TAYLOR, ExactKernel, ExactScratch, INNER_WIDEST, LaneSums};
+    use super::{
+        EXP_TAYLOR, ExactKernel, ExactScratch, INNER_WIDEST, LaneSums, pad_bands, push_banded,
+    };
 
     /// For each 4-bit lane mask, the 32-bit lane indices that move the set 64-bit lanes to
     /// the front, in order.
@@ -317,8 +339,8 @@ mod avx2 {
         let cut = kernel.cutoff2;
         let (inner_cut, max_cut) = (cut[INNER_WIDEST], cut[7]);
         // Each band may receive every source plus a four-lane overhang.
-        let [inner_d2, inner_c, outer_d2, outer_c] = scratch.bands(compacted_len(runs) + LANES);
-        let (mut inner, mut outer) = (0usize, 0usize);
+        let mut bands = scratch.bands(compacted_len(runs) + LANES);
+        let mut filled = [0usize; 2];
         let (qx, qy, qz) = (
             _mm256_set1_pd(q.x),
             _mm256_set1_pd(q.y),
@@ -343,31 +365,22 @@ mod avx2 {
                     let far = _mm256_andnot_pd(near, _mm256_cmp_pd::<_CMP_LT_OQ>(d2, max_cut4));
                     let (near, far) = (_mm256_movemask_pd(near), _mm256_movemask_pd(far));
                     let p = _mm256_loadu_si256(COMPACT[near as usize].as_ptr().cast());
-                    store_compacted(inner_d2.as_mut_ptr().add(inner), d2, p);
-                    store_compacted(inner_c.as_mut_ptr().add(inner), c, p);
+                    store_compacted(bands[0].as_mut_ptr().add(filled[0]), d2, p);
+                    store_compacted(bands[1].as_mut_ptr().add(filled[0]), c, p);
                     let p = _mm256_loadu_si256(COMPACT[far as usize].as_ptr().cast());
-                    store_compacted(outer_d2.as_mut_ptr().add(outer), d2, p);
-                    store_compacted(outer_c.as_mut_ptr().add(outer), c, p);
-                    inner += near.count_ones() as usize;
-                    outer += far.count_ones() as usize;
+                    store_compacted(bands[2].as_mut_ptr().add(filled[1]), d2, p);
+                    store_compacted(bands[3].as_mut_ptr().add(filled[1]), c, p);
+                    filled[0] += near.count_ones() as usize;
+                    filled[1] += far.count_ones() as usize;
                 }
             }
             for i in whole..run.len() {
                 let d2 = DVec3::new(xs[i], ys[i], zs[i]).distance_squared(q);
-                inner_d2[inner] = d2;
-                inner_c[inner] = cs[i];
-                outer_d2[outer] = d2;
-                outer_c[outer] = cs[i];
-                let near = d2 < inner_cut;
-                inner += near as usize;
-                outer += (!near && d2 < max_cut) as usize;
+                push_banded(&mut bands, &mut filled, (d2, cs[i]), inner_cut, max_cut);
             }
         }
-        // Padding sits at the largest cutoff, where every width weighs nothing.
-        let inner_padded = inner.div_ceil(4) * 4;
-        inner_d2[inner..inner_padded].fill(max_cut);
-        let outer_padded = outer.div_ceil(4) * 4;
-        outer_d2[outer..outer_padded].fill(max_cut);
+        let [inner_padded, outer_padded] = pad_bands(&mut bands, filled, max_cut);
+        let [inner_d2, inner_c, outer_d2, outer_c] = bands;
 
         let b_per_d2 = _mm256_set1_pd(kernel.b_per_d2);
         let cut4 = cut.map(|c| _mm256_set1_pd(c));
@@ -420,47 +433,67 @@ mod avx2 {
         (den.map(lanes), num.map(lanes))
     }
 }
-/// Whether the average number of vertices within the largest cutoff (24ε) of a vertex, over
-/// up to 256 vertices spread through the index range, is below `limit`: whether exact mode's
-/// per-vertex cost is. Counting stops as soon as the total reaches the limit, so on a dense
-/// mesh (where the answer is no) the estimate costs a fraction of a full count.
-pub(super) fn exact_pairs_per_vertex_below(points: &[DVec3], epsilon: f64, limit: f64) -> bool {
-    let reach = 2.0 * WIDTHS[7] * epsilon;
-    let grid = Grid::new(points, reach / 2.0);
-    let samples = points.len().min(256);
-    if samples == 0 {
-        return true;
-    }
-    let budget = limit * samples as f64;
-    let mut total = 0usize;
-    for i in 0..samples {
-        let q = points[i * points.len() / samples];
-        for run in candidate_runs(&grid, q, q, reach) {
-            total += grid.order[run.slots]
-                .iter()
-                .filter(|&&j| points[j as usize].distance_squared(q) < reach * reach)
-                .count();
-            if total as f64 >= budget {
-                return false;
-            }
-        }
-    }
-    (total as f64) < budget
+/// The vertices bucketed for exact mode's neighbourhood search (cells half the largest
+/// cutoff, 24ε, wide): built once, for both auto's cost estimate and the exact sums.
+pub(super) struct ExactGrid<'a> {
+    points: &'a [DVec3],
+    epsilon: f64,
+    /// The largest cutoff, 24ε.
+    reach: f64,
+    grid: Grid,
 }
 
-/// Per-vertex |G(σᵢ) − G(2σᵢ)| for the five scales, summing over every vertex in range.
-pub(super) fn exact_scale_maps(points: &[DVec3], curvature: &[f64], epsilon: f64) -> Vec<[f64; 5]> {
-    let reach = 2.0 * WIDTHS[7] * epsilon;
-    let grid = Grid::new(points, reach / 2.0);
-    let sources = Sources::new(&grid, points, curvature);
-    evaluate(
-        &grid,
-        &sources,
-        &grid,
-        points,
-        reach,
-        &ExactKernel::new(epsilon),
-    )
+impl<'a> ExactGrid<'a> {
+    pub(super) fn new(points: &'a [DVec3], epsilon: f64) -> Self {
+        let reach = 2.0 * WIDTHS[7] * epsilon;
+        Self {
+            points,
+            epsilon,
+            reach,
+            grid: Grid::new(points, reach / 2.0),
+        }
+    }
+
+    /// Whether the average number of vertices within the largest cutoff (24ε) of a vertex,
+    /// over up to 256 vertices spread through the index range, is below `limit`: whether
+    /// exact mode's per-vertex cost is. Counting stops as soon as the total reaches the
+    /// limit, so on a dense mesh (where the answer is no) the estimate costs a fraction of a
+    /// full count.
+    pub(super) fn pairs_per_vertex_below(&self, limit: f64) -> bool {
+        let (points, reach) = (self.points, self.reach);
+        let samples = points.len().min(256);
+        if samples == 0 {
+            return true;
+        }
+        let budget = limit * samples as f64;
+        let mut total = 0usize;
+        for i in 0..samples {
+            let q = points[i * points.len() / samples];
+            for run in candidate_runs(&self.grid, q, q, reach) {
+                total += self.grid.order[run.slots]
+                    .iter()
+                    .filter(|&&j| points[j as usize].distance_squared(q) < reach * reach)
+                    .count();
+                if total as f64 >= budget {
+                    return false;
+                }
+            }
+        }
+        (total as f64) < budget
+    }
+
+    /// Per-vertex |G(σᵢ) − G(2σᵢ)| for the five scales, summing over every vertex in range.
+    pub(super) fn scale_maps(&self, curvature: &[f64]) -> Vec<[f64; 5]> {
+        let sources = Sources::new(&self.grid, self.points, curvature);
+        evaluate(
+            &self.grid,
+            &sources,
+            &self.grid,
+            self.points,
+            self.reach,
+            &ExactKernel::new(self.epsilon),
+        )
+    }
 }
 
 #[cfg(test)]

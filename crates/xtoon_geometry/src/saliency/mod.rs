@@ -136,7 +136,7 @@ use rayon::prelude::*;
 
 use crate::mesh::{PARALLEL_MIN, par_map};
 use crate::{CurvatureMethod, SurfaceMesh};
-use exact::{exact_pairs_per_vertex_below, exact_scale_maps};
+use exact::ExactGrid;
 use fast::fast_scale_maps;
 use frame::{PrincipalFrame, principal_box_diagonal};
 
@@ -396,28 +396,26 @@ pub fn mesh_saliency(
         clamp_outliers(&mut curvature);
     }
     let epsilon = saliency_epsilon(mesh, options);
-    let mode = match options.mode {
+    let fast = |cells_per_sigma| {
+        // The lattice is laid in the principal frame, so it moves with the model and the
+        // approximation does not depend on the pose.
+        let frame = PrincipalFrame::of(mesh);
+        let in_frame: Vec<DVec3> = points.iter().map(|&p| frame.to_frame(p)).collect();
+        fast_scale_maps(&in_frame, &curvature, epsilon, cells_per_sigma)
+    };
+    let scale_maps = match options.mode {
+        SaliencyMode::Exact => ExactGrid::new(&points, epsilon).scale_maps(&curvature),
         SaliencyMode::Auto { cells_per_sigma } => {
+            // The grid that estimates exact mode's cost serves its sums too.
+            let grid = ExactGrid::new(&points, epsilon);
             let threshold = AUTO_EXACT_PAIRS_PER_CELL_PER_SIGMA * cells_per_sigma;
-            if exact_pairs_per_vertex_below(&points, epsilon, threshold) {
-                SaliencyMode::Exact
+            if grid.pairs_per_vertex_below(threshold) {
+                grid.scale_maps(&curvature)
             } else {
-                SaliencyMode::Fast { cells_per_sigma }
+                fast(cells_per_sigma)
             }
         }
-        mode => mode,
-    };
-    let scale_maps = match mode {
-        SaliencyMode::Exact | SaliencyMode::Auto { .. } => {
-            exact_scale_maps(&points, &curvature, epsilon)
-        }
-        SaliencyMode::Fast { cells_per_sigma } => {
-            // The lattice is laid in the principal frame, so it moves with the model and
-            // the approximation does not depend on the pose.
-            let frame = PrincipalFrame::of(mesh);
-            let in_frame: Vec<DVec3> = points.iter().map(|&p| frame.to_frame(p)).collect();
-            fast_scale_maps(&in_frame, &curvature, epsilon, cells_per_sigma)
-        }
+        SaliencyMode::Fast { cells_per_sigma } => fast(cells_per_sigma),
     };
     let noise_floor = NOISE_FLOOR * curvature.iter().fold(0.0f64, |m, c| m.max(c.abs()));
     let mut saliency = combine_scales(mesh, &active, &scale_maps, noise_floor);
