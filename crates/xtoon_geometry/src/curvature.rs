@@ -32,7 +32,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::mesh::{Metric, PARALLEL_MIN, SurfaceMesh, VERTEX_CHUNK, par_map};
+use super::mesh::{PARALLEL_MIN, SurfaceMesh, VERTEX_CHUNK, par_map};
 
 mod batch;
 use batch::BATCH;
@@ -132,23 +132,43 @@ struct FaceFit {
 /// vanishes past the 1-ring.
 const SMOOTHING_RADIUS: f64 = 1.75;
 
-/// Where the raw tensor and its one-pass average disagree by less than this (relative
-/// Frobenius distance, [`smoothed_share`]) the default keeps the raw estimate ...
+/// Where the raw tensor and its one-pass average disagree by less than this
+/// ([`disagreement`]) the default keeps the raw estimate ...
 const AGREE: f32 = 0.0005;
-/// ... and from this on it takes the smoothed one, blending linearly in between.
+/// ... and from this on it takes the averaged one, blending linearly in between.
 const DISAGREE: f32 = 0.002;
 
-/// The share of the smoothed estimate in the default at a vertex whose raw world tensor is
-/// `raw` and whose one-pass ring average is `averaged` (both tangent to the vertex's plane):
-/// 0 where they agree to [`AGREE`] (the per-face fits already agree: a regular, sliver or
-/// graded mesh, where averaging would only add its O(h²) bias), 1 from [`DISAGREE`] on (the
-/// fits scatter: irregular tessellation, noise), linear in between. The disagreement is
-/// relative, so the choice does not depend on the mesh's scale.
+/// Where the raw tensor and its one-pass average disagree by less than this, the default
+/// stops at the one-pass average ...
+const SCATTER: f32 = 0.02;
+/// ... and from this on it averages a second time, blending linearly in between. Measured
+/// on refined normals: jittered, graded and random-diagonal meshes stay below 0.014 at every
+/// vertex (a 96-column jittered torus's 99th percentile; 0.005 at 256 columns), and 8 %
+/// normal noise is above 0.05 at 90 % of the vertices (median 0.11).
+const NOISE: f32 = 0.05;
+
+/// Where the tilt that [`SurfaceMesh::refined_normals`] finds is below this fraction of
+/// (RMS edge length × curvature), the face-averaged normal is kept ...
+const TILT_KEEP: f32 = 0.006;
+/// ... and from this on the tilt is applied in full, blending linearly in between. Measured:
+/// regular, graded and sliver tessellations at 256 columns stay below 0.0055 at 99 % of the
+/// vertices; jittered ones have a median of 0.018 at every resolution.
+const TILT_FULL: f32 = 0.015;
+
+/// How far a vertex's raw world tensor and its ring average (both tangent to the vertex's
+/// plane) disagree: their relative Frobenius distance. A few 1e-4 where the per-face fits
+/// agree (a regular, sliver or graded mesh, where averaging would only add its O(h²) bias),
+/// 1e-2 to 1 where they scatter (irregular tessellation, noise). Relative, so the choices
+/// made from it do not depend on the mesh's scale.
 #[inline(always)]
-fn smoothed_share(raw: &Sym, averaged: &Sym) -> f32 {
-    let disagreement = sym_norm(&sym_sub(raw, averaged))
-        / (sym_norm(raw) + sym_norm(averaged) + f32::MIN_POSITIVE);
-    ((disagreement - AGREE) / (DISAGREE - AGREE)).clamp(0.0, 1.0)
+fn disagreement(raw: &Sym, averaged: &Sym) -> f32 {
+    sym_norm(&sym_sub(raw, averaged)) / (sym_norm(raw) + sym_norm(averaged) + f32::MIN_POSITIVE)
+}
+
+/// 0 at or below `low`, 1 at or above `high`, linear in between.
+#[inline(always)]
+fn share_between(x: f32, low: f32, high: f32) -> f32 {
+    ((x - low) / (high - low)).clamp(0.0, 1.0)
 }
 
 impl SurfaceMesh {
@@ -225,25 +245,35 @@ impl SurfaceMesh {
         })
     }
 
-    /// The default estimator. Per face, the fitted tensor becomes a world-space tensor; per
-    /// vertex these are accumulated with corner-area weights and transported into the
-    /// vertex's tangent plane ([`raw_world_tensors`](Self::raw_world_tensors)), then averaged
-    /// twice over the 1-ring (the vertex included; two passes give a 2-ring support, and one
-    /// leaves the noise test's cylinder at 46 % error) with weights `area_j · (1 − d²/R²)²`,
-    /// R = [`SMOOTHING_RADIUS`] × the vertex's RMS edge length. A neighbour whose normal
-    /// turns away by 90° or more lies across a crease or fold and is left out. Each vertex
-    /// then blends its raw tensor and the twice-averaged one by [`smoothed_share`], from how
-    /// much the raw tensor and its one-pass average disagree.
+    /// The default estimator, on [`refined_normals`](Self::refined_normals) (not on the
+    /// metric's face-averaged normals, whose first-order error on irregular tessellations
+    /// keeps the per-face fits from converging there). Per face, the fitted tensor becomes a
+    /// world-space tensor; per vertex these are accumulated with corner-area weights and
+    /// transported into the vertex's tangent plane
+    /// ([`raw_world_tensors`](Self::raw_world_tensors)), then averaged over the 1-ring (the
+    /// vertex included) with weights `area_j · (1 − d²/R²)²`, R = [`SMOOTHING_RADIUS`] × the
+    /// vertex's RMS edge length. A neighbour whose normal turns away by 90° or more lies
+    /// across a crease or fold and is left out. From how much the raw tensor T and its
+    /// average K(T) [`disagree`](disagreement), each vertex keeps T (they agree: regular,
+    /// sliver, graded meshes), takes K(T) (irregular tessellations), or, where they disagree
+    /// as much as noise makes them, averages once more, K(K(T)): a 2-ring support, without
+    /// which the noise test's cylinder is at 46 % error. Shares blend linearly between the
+    /// thresholds ([`AGREE`], [`DISAGREE`], [`SCATTER`], [`NOISE`]).
     fn smoothed_curvature(&self, directions: bool) -> Curvature {
         let metric = self.metric();
         let n = self.vertex_count();
-        let normals = &metric.normals;
-        let raw = self.raw_world_tensors();
+        let normals = self.refined_normals();
+        let planes = TangentPlanes {
+            normals: &normals,
+            areas: &metric.point_areas,
+        };
+        let raw = self.raw_world_tensors(&normals);
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
         // them: that would cost 24 bytes per vertex for the whole estimate.
         let mut tensors = vec![[0.0f32; 8]; n];
-        // Per vertex: the raw tensor in the vertex's frame and the weight of the smoothed one.
-        let mut own = vec![[0.0f32; 4]; n];
+        // Per vertex: the raw tensor in the vertex's frame, the share of the averaged one, and
+        // the share of the second average in that.
+        let mut own = vec![[0.0f32; 5]; n];
         tensors
             .par_chunks_mut(PARALLEL_MIN)
             .zip(own.par_chunks_mut(PARALLEL_MIN))
@@ -251,27 +281,38 @@ impl SurfaceMesh {
             .for_each(|(chunk, (out, own))| {
                 let start = chunk * PARALLEL_MIN;
                 for ((v, out), own) in (start..).zip(out).zip(own) {
-                    *out = self.with_smoothing_weights(metric, v, |ring_weights| {
-                        self.smoothing_sum(metric, &raw, ring_weights, v)
-                            .mean_in_plane(normals[v])
-                    });
+                    *out = self.ring_mean(&planes, &raw, v);
                     let frame = Frame::new(normals[v]);
                     let [a, b, c] = frame.tangent(&raw[v]);
-                    *own = [a, b, c, smoothed_share(&raw[v], out)];
+                    let disagreement = disagreement(&raw[v], out);
+                    *own = [
+                        a,
+                        b,
+                        c,
+                        share_between(disagreement, AGREE, DISAGREE),
+                        share_between(disagreement, SCATTER, NOISE),
+                    ];
                 }
             });
         drop(raw);
-        // The second and last pass goes straight to principal curvatures.
+        // The second and last pass goes straight to principal curvatures; where the first
+        // average is as good as it gets (all but noisy input) it averages no further.
         Curvature::from_fn(n, self.scale, directions, |v| {
             let frame = Frame::new(normals[v]);
             if frame.n == Vec3::ZERO {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
-            let [kuu, kuw, kww] = self.with_smoothing_weights(metric, v, |ring_weights| {
-                self.smoothing_sum(metric, &tensors, ring_weights, v)
-                    .read(&frame)
-            });
-            let [a, b, c, alpha] = own[v];
+            let [a, b, c, alpha, beta] = own[v];
+            let [mut kuu, mut kuw, mut kww] = frame.tangent(&tensors[v]);
+            if beta > 0.0 {
+                let [suu, suw, sww] = self.with_smoothing_weights(&planes, v, |ring_weights| {
+                    self.smoothing_sum(&planes, &tensors, ring_weights, v)
+                        .read(&frame)
+                });
+                kuu += beta * (suu - kuu);
+                kuw += beta * (suw - kuw);
+                kww += beta * (sww - kww);
+            }
             let (kuu, kuw, kww) = (
                 a + alpha * (kuu - a),
                 b + alpha * (kuw - b),
@@ -287,7 +328,94 @@ impl SurfaceMesh {
         })
     }
 
-    /// Per-vertex Rusinkiewicz tensors as world tensors tangent to each vertex normal: the
+    /// Vertex normals corrected to second order where the per-face fits scatter.
+    ///
+    /// Face-averaged normals (the metric's, Max 1999) are exact on a sphere and accurate to
+    /// second order on symmetric tessellations, but on irregular ones (jittered vertices,
+    /// random diagonals) their error is first order in the edge length h. Rusinkiewicz's fits
+    /// difference normals along edges, so a tilt of O(h) becomes a curvature error of O(1):
+    /// 2.8 % on the jittered torus at every resolution, and 0.58 % after the averaging.
+    ///
+    /// Each vertex therefore re-levels its tangent plane against its 1-ring: with the
+    /// curvature tensor S known to first order, a neighbour at offset d (tangent part t) lies at height
+    /// `d·n = −½ tᵀS t − δ·t + O(h³)` if the true normal is `n + δ`; the least-squares δ over
+    /// the ring (weights 1/|t|², so near and far neighbours count alike) is second-order
+    /// accurate. S is the raw tensor at the vertex: its error enters only through the ring's
+    /// asymmetry. (Its ring average instead, with that average's disagreement as the gate,
+    /// costs another smoothing pass; measured on the 524,288-vertex jittered torus with two
+    /// averaging passes after, 0.12 % against 0.17 %.) The default's error there goes from
+    /// 0.58 % on face-averaged normals to 0.20 %.
+    ///
+    /// The tilt is applied only where it is large against `h × |S|` ([`TILT_KEEP`],
+    /// [`TILT_FULL`]): on regular, sliver and graded meshes the face-averaged normals are
+    /// already second order (the tilt there is O(h²): its ratio falls with h) and the 1-ring
+    /// fit's own error would only add to them (0.023 → 0.037 % on the regular torus); on
+    /// jittered ones the ratio stays near 0.02 at every resolution.
+    fn refined_normals(&self) -> Vec<Vec3> {
+        let metric = self.metric();
+        let raw = self.raw_world_tensors(&metric.normals);
+        par_map(self.vertex_count(), |v| {
+            let normal = metric.normals[v];
+            if normal == Vec3::ZERO {
+                return normal;
+            }
+            let frame = Frame::new(normal);
+            let (tilt, edge) = self.normal_tilt(v, &frame, frame.tangent(&raw[v]));
+            let ratio = tilt.length() / (edge * sym_norm(&raw[v]) + f32::MIN_POSITIVE);
+            let share = share_between(ratio, TILT_KEEP, TILT_FULL);
+            if share == 0.0 {
+                return normal;
+            }
+            (normal + tilt * share).try_normalize().unwrap_or(normal)
+        })
+    }
+
+    /// The tangent vector δ that levels `v`'s plane (normal `frame.n`) against its 1-ring,
+    /// given the curvature tensor `[kuu, kuw, kww]` in `frame`
+    /// ([`refined_normals`](Self::refined_normals)); zero where the ring does not span the
+    /// plane.
+    #[inline(always)]
+    fn normal_tilt(&self, v: usize, frame: &Frame, [kuu, kuw, kww]: [f32; 3]) -> (Vec3, f32) {
+        // In f32: offsets are differenced in f64 first, and heights of O(κh²) keep a relative
+        // precision of about 1e-6 there, far below what the tilt changes.
+        let p = self.positions[v];
+        let ring = self.neighbors(v);
+        let (mut a11, mut a12, mut a22, mut b1, mut b2, mut sum_sq) =
+            (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for &j in ring {
+            let d = (self.positions[j as usize] - p).as_vec3();
+            let (u, w) = (d.dot(frame.u), d.dot(frame.w));
+            let t2 = u * u + w * w;
+            if t2 <= 0.0 {
+                continue;
+            }
+            sum_sq += t2;
+            // The height left once the curvature is accounted for: −δ·t, to second order.
+            let residual = d.dot(frame.n) + 0.5 * (kuu * u * u + 2.0 * kuw * u * w + kww * w * w);
+            let weight = 1.0 / t2;
+            let (wu, ww) = (weight * u, weight * w);
+            a11 += wu * u;
+            a12 += wu * w;
+            a22 += ww * w;
+            b1 -= wu * residual;
+            b2 -= ww * residual;
+        }
+        let edge = (sum_sq / ring.len().max(1) as f32).sqrt();
+        let det = a11 * a22 - a12 * a12;
+        // The weighted moments are at most the neighbour count; a ring along one line leaves
+        // the tilt across it undetermined.
+        if det <= 1e-4 * (a11 + a22) * (a11 + a22) {
+            return (Vec3::ZERO, edge);
+        }
+        let inverse = 1.0 / det;
+        let (dx, dy) = (
+            (b1 * a22 - b2 * a12) * inverse,
+            (a11 * b2 - a12 * b1) * inverse,
+        );
+        (frame.u * dx + frame.w * dy, edge)
+    }
+
+    /// Per-vertex Rusinkiewicz tensors as world tensors tangent to each of `normals`: the
     /// corner-area-weighted mean of the incident faces' fits, each transported into the
     /// vertex's plane ([`Transport`]'s correction, applied per corner since the receiving
     /// normal is known).
@@ -297,9 +425,8 @@ impl SurfaceMesh {
     /// those of its corners the chunk owns. Faces spanning two chunks are fitted by both;
     /// chunks are large and the vertices are in a spatial order, so that is a few per cent
     /// of the faces. Faces are fitted eight at a time ([`batch`]).
-    fn raw_world_tensors(&self) -> Vec<Sym> {
+    fn raw_world_tensors(&self, normals: &[Vec3]) -> Vec<Sym> {
         let metric = self.metric();
-        let normals = &metric.normals;
         let n = self.vertex_count();
         let mut raw = vec![[0.0f32; 8]; n];
         raw.par_chunks_mut(VERTEX_CHUNK)
@@ -334,22 +461,32 @@ impl SurfaceMesh {
         raw
     }
 
+    /// One smoothing step at `v`: the weighted mean of its own and its 1-ring's world
+    /// `tensors`, as a world tensor tangent to `v`'s plane.
+    #[inline(always)]
+    fn ring_mean(&self, planes: &TangentPlanes, tensors: &[Sym], v: usize) -> Sym {
+        self.with_smoothing_weights(planes, v, |ring_weights| {
+            self.smoothing_sum(planes, tensors, ring_weights, v)
+                .mean_in_plane(planes.normals[v])
+        })
+    }
+
     /// One smoothing step at `v`: its own and its 1-ring's world tensors with their
     /// smoothing weights (`ring_weights`, aligned with [`SurfaceMesh::neighbors`]), summed
     /// for reading in `v`'s plane.
     #[inline(always)]
     fn smoothing_sum(
         &self,
-        metric: &Metric,
+        planes: &TangentPlanes,
         tensors: &[Sym],
         ring_weights: &[f32],
         v: usize,
     ) -> Transport {
         let mut sum = Transport::default();
-        sum.add_own(metric.point_areas[v] as f32, &tensors[v]);
+        sum.add_own(planes.areas[v] as f32, &tensors[v]);
         for (&j, &w) in self.neighbors(v).iter().zip(ring_weights) {
             let j = j as usize;
-            sum.add(w, &tensors[j], metric.normals[j]);
+            sum.add(w, &tensors[j], planes.normals[j]);
         }
         sum
     }
@@ -360,7 +497,7 @@ impl SurfaceMesh {
     #[inline(always)]
     fn with_smoothing_weights<R>(
         &self,
-        metric: &Metric,
+        planes: &TangentPlanes,
         v: usize,
         f: impl FnOnce(&[f32]) -> R,
     ) -> R {
@@ -373,7 +510,7 @@ impl SurfaceMesh {
             heap.resize(len, 0.0);
             &mut heap
         };
-        self.fill_smoothing_weights(metric, v, weights);
+        self.fill_smoothing_weights(planes, v, weights);
         f(weights)
     }
 
@@ -382,8 +519,8 @@ impl SurfaceMesh {
     /// the ring's root-mean-square edge length, zero beyond it and across a fold (normals 90°
     /// or more apart).
     #[inline(always)]
-    fn fill_smoothing_weights(&self, metric: &Metric, v: usize, out: &mut [f32]) {
-        let normals = &metric.normals;
+    fn fill_smoothing_weights(&self, planes: &TangentPlanes, v: usize, out: &mut [f32]) {
+        let normals = planes.normals;
         let ring = self.neighbors(v);
         let p = self.positions[v];
         // Squared lengths first (kept in `out`): their mean sets the radius, and needs no
@@ -404,7 +541,7 @@ impl SurfaceMesh {
             let j = j as usize;
             let falloff = 1.0 - *slot * inv_radius_sq;
             *slot = if falloff > 0.0 && normals[j].dot(normals[v]) > 0.0 {
-                (metric.point_areas[j] * f64::from(falloff * falloff)) as f32
+                (planes.areas[j] * f64::from(falloff * falloff)) as f32
             } else {
                 0.0
             };
@@ -688,6 +825,13 @@ fn sym_norm(m: &Sym) -> f32 {
 /// Symmetric 3×3 tensor in world coordinates, components `xx xy xz yy yz zz`, then two
 /// zero lanes: stored arrays of them load and accumulate as one `f32x8` each.
 type Sym = [f32; 8];
+
+/// The vertices' tangent planes (unit normals) and point areas, which the smoothing weighs
+/// neighbours by.
+struct TangentPlanes<'a> {
+    normals: &'a [Vec3],
+    areas: &'a [f64],
+}
 
 /// A vertex's tangent frame in f32.
 struct Frame {
