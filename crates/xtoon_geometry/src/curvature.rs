@@ -334,7 +334,7 @@ impl SurfaceMesh {
     /// second order on symmetric tessellations, but on irregular ones (jittered vertices,
     /// random diagonals) their error is first order in the edge length h. Rusinkiewicz's fits
     /// difference normals along edges, so a tilt of O(h) becomes a curvature error of O(1):
-    /// 2.8 % on the jittered torus at every resolution, and 0.58 % after the averaging.
+    /// 2.75 % on the jittered torus at 32k, 524k and 2M vertices, and 0.58 % after the averaging.
     ///
     /// Each vertex therefore re-levels its tangent plane against its 1-ring: with the
     /// curvature tensor S known to first order, a neighbour at offset d (tangent part t) lies at height
