@@ -262,12 +262,12 @@ impl SurfaceMesh {
     fn smoothed_curvature(&self, directions: bool) -> Curvature {
         let metric = self.metric();
         let n = self.vertex_count();
-        let normals = self.refined_normals();
+        let (normals, raw) = self.refined_normals();
         let planes = TangentPlanes {
             normals: &normals,
             areas: &metric.point_areas,
         };
-        let raw = self.raw_world_tensors(&normals);
+        let raw = raw.unwrap_or_else(|| self.raw_world_tensors(&normals));
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
         // them: that would cost 24 bytes per vertex for the whole estimate.
         let mut tensors = vec![[0.0f32; 8]; n];
@@ -351,10 +351,14 @@ impl SurfaceMesh {
     /// already second order (the tilt there is O(h²): its ratio falls with h) and the 1-ring
     /// fit's own error would only add to them (0.023 → 0.037 % on the regular torus); on
     /// jittered ones the ratio stays near 0.02 at every resolution.
-    fn refined_normals(&self) -> Vec<Vec3> {
+    ///
+    /// Also returns the raw tensors on the metric's normals when no normal moved (as on most
+    /// regular, sliver and graded meshes): they are then the raw tensors on the refined
+    /// normals too, and need not be fitted again.
+    fn refined_normals(&self) -> (Vec<Vec3>, Option<Vec<Sym>>) {
         let metric = self.metric();
         let raw = self.raw_world_tensors(&metric.normals);
-        par_map(self.vertex_count(), |v| {
+        let refined = par_map(self.vertex_count(), |v| {
             let normal = metric.normals[v];
             if normal == Vec3::ZERO {
                 return normal;
@@ -367,7 +371,9 @@ impl SurfaceMesh {
                 return normal;
             }
             (normal + tilt * share).try_normalize().unwrap_or(normal)
-        })
+        });
+        let unchanged = refined == metric.normals;
+        (refined, unchanged.then_some(raw))
     }
 
     /// The tangent vector δ that levels `v`'s plane (normal `frame.n`) against its 1-ring,
