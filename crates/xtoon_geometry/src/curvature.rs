@@ -262,12 +262,12 @@ impl SurfaceMesh {
     fn smoothed_curvature(&self, directions: bool) -> Curvature {
         let metric = self.metric();
         let n = self.vertex_count();
-        let (normals, raw) = self.refined_normals();
+        let normals = self.refined_normals();
         let planes = TangentPlanes {
             normals: &normals,
             areas: &metric.point_areas,
         };
-        let raw = raw.unwrap_or_else(|| self.raw_world_tensors(&normals));
+        let raw = self.raw_world_tensors(&normals);
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
         // them: that would cost 24 bytes per vertex for the whole estimate.
         let mut tensors = vec![[0.0f32; 8]; n];
@@ -328,7 +328,8 @@ impl SurfaceMesh {
         })
     }
 
-    /// Vertex normals corrected to second order where the per-face fits scatter.
+    /// Vertex normals corrected to second order where the face-averaged ones are only first
+    /// order.
     ///
     /// Face-averaged normals (the metric's, Max 1999) are exact on a sphere and accurate to
     /// second order on symmetric tessellations, but on irregular ones (jittered vertices,
@@ -336,58 +337,60 @@ impl SurfaceMesh {
     /// difference normals along edges, so a tilt of O(h) becomes a curvature error of O(1):
     /// 2.75 % on the jittered torus at 32k, 524k and 2M vertices, and 0.58 % after the averaging.
     ///
-    /// Each vertex therefore re-levels its tangent plane against its 1-ring: with the
-    /// curvature tensor S known to first order, a neighbour at offset d (tangent part t) lies at height
+    /// Each vertex therefore re-levels its tangent plane against its 1-ring
+    /// ([`normal_tilt`](Self::normal_tilt)): with the curvature tensor S known to first
+    /// order, a neighbour at offset d (tangent part t) lies at height
     /// `d·n = −½ tᵀS t − δ·t + O(h³)` if the true normal is `n + δ`; the least-squares δ over
-    /// the ring (weights 1/|t|², so near and far neighbours count alike) is second-order
-    /// accurate. S is the raw tensor at the vertex: its error enters only through the ring's
-    /// asymmetry. (Its ring average instead, with that average's disagreement as the gate,
-    /// costs another smoothing pass; measured on the 524,288-vertex jittered torus with two
-    /// averaging passes after, 0.12 % against 0.17 %.) The default's error there goes from
-    /// 0.58 % on face-averaged normals to 0.20 %.
+    /// the ring is second-order accurate. The default's error on that torus goes from 0.58 %
+    /// on face-averaged normals to 0.19 %.
     ///
     /// The tilt is applied only where it is large against `h × |S|` ([`TILT_KEEP`],
     /// [`TILT_FULL`]): on regular, sliver and graded meshes the face-averaged normals are
     /// already second order (the tilt there is O(h²): its ratio falls with h) and the 1-ring
     /// fit's own error would only add to them (0.023 → 0.037 % on the regular torus); on
     /// jittered ones the ratio stays near 0.02 at every resolution.
-    ///
-    /// Also returns the raw tensors on the metric's normals when no normal moved (as on most
-    /// regular, sliver and graded meshes): they are then the raw tensors on the refined
-    /// normals too, and need not be fitted again.
-    fn refined_normals(&self) -> (Vec<Vec3>, Option<Vec<Sym>>) {
-        let metric = self.metric();
-        let raw = self.raw_world_tensors(&metric.normals);
-        let refined = par_map(self.vertex_count(), |v| {
-            let normal = metric.normals[v];
+    fn refined_normals(&self) -> Vec<Vec3> {
+        let normals = &self.metric().normals;
+        par_map(self.vertex_count(), |v| {
+            let normal = normals[v];
             if normal == Vec3::ZERO {
                 return normal;
             }
             let frame = Frame::new(normal);
-            let (tilt, edge) = self.normal_tilt(v, &frame, frame.tangent(&raw[v]));
-            let ratio = tilt.length() / (edge * sym_norm(&raw[v]) + f32::MIN_POSITIVE);
+            let (tilt, ratio) = self.normal_tilt(v, &frame, normals);
             let share = share_between(ratio, TILT_KEEP, TILT_FULL);
             if share == 0.0 {
                 return normal;
             }
             (normal + tilt * share).try_normalize().unwrap_or(normal)
-        });
-        let unchanged = refined == metric.normals;
-        (refined, unchanged.then_some(raw))
+        })
     }
 
-    /// The tangent vector δ that levels `v`'s plane (normal `frame.n`) against its 1-ring,
-    /// given the curvature tensor `[kuu, kuw, kww]` in `frame`
-    /// ([`refined_normals`](Self::refined_normals)); zero where the ring does not span the
-    /// plane.
+    /// The tangent vector δ that levels `v`'s plane (`frame`, on the face-averaged
+    /// `normals`) against its 1-ring ([`refined_normals`](Self::refined_normals)), and
+    /// `|δ| / (h·|S|)`, h being the ring's RMS edge length; zero where the ring does not
+    /// span the plane.
+    ///
+    /// One pass over the ring gathers the moments of two weighted least-squares fits (weights
+    /// 1/|t|², so near and far neighbours count alike): S from the normal differences,
+    /// `(n_j − n)·(u, w) ≈ S t`, whose error is first order like the normals' and enters the
+    /// tilt only through the ring's asymmetry; then δ from the heights, which are linear in
+    /// S, so the third moments of t carry S in without a second pass. (S from the per-face
+    /// Rusinkiewicz fits instead gives the same errors to 3 % on every family, and costs a
+    /// face-major pass more: measured on the 524,288-vertex jittered torus, 118 ms for this
+    /// fit against 85 + 100 ms.)
     #[inline(always)]
-    fn normal_tilt(&self, v: usize, frame: &Frame, [kuu, kuw, kww]: [f32; 3]) -> (Vec3, f32) {
+    fn normal_tilt(&self, v: usize, frame: &Frame, normals: &[Vec3]) -> (Vec3, f32) {
         // In f32: offsets are differenced in f64 first, and heights of O(κh²) keep a relative
         // precision of about 1e-6 there, far below what the tilt changes.
         let p = self.positions[v];
         let ring = self.neighbors(v);
-        let (mut a11, mut a12, mut a22, mut b1, mut b2, mut sum_sq) =
-            (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
+        // Weighted moments: second (tt), heights (th), third (ttt), normal differences (tg).
+        let (mut uu, mut uw, mut ww) = (0.0f32, 0.0, 0.0);
+        let (mut uh, mut wh) = (0.0f32, 0.0);
+        let (mut uuu, mut uuw, mut uww, mut www) = (0.0f32, 0.0, 0.0, 0.0);
+        let (mut ugu, mut wgu, mut ugw, mut wgw) = (0.0f32, 0.0, 0.0, 0.0);
+        let mut sum_sq = 0.0f32;
         for &j in ring {
             let d = (self.positions[j as usize] - p).as_vec3();
             let (u, w) = (d.dot(frame.u), d.dot(frame.w));
@@ -396,29 +399,49 @@ impl SurfaceMesh {
                 continue;
             }
             sum_sq += t2;
-            // The height left once the curvature is accounted for: −δ·t, to second order.
-            let residual = d.dot(frame.n) + 0.5 * (kuu * u * u + 2.0 * kuw * u * w + kww * w * w);
+            let (h, other) = (d.dot(frame.n), normals[j as usize]);
+            let (gu, gw) = (other.dot(frame.u), other.dot(frame.w));
             let weight = 1.0 / t2;
-            let (wu, ww) = (weight * u, weight * w);
-            a11 += wu * u;
-            a12 += wu * w;
-            a22 += ww * w;
-            b1 -= wu * residual;
-            b2 -= ww * residual;
+            let (wu, wv) = (weight * u, weight * w);
+            uu += wu * u;
+            uw += wu * w;
+            ww += wv * w;
+            uh += wu * h;
+            wh += wv * h;
+            uuu += wu * u * u;
+            uuw += wu * u * w;
+            uww += wu * w * w;
+            www += wv * w * w;
+            ugu += wu * gu;
+            wgu += wv * gu;
+            ugw += wu * gw;
+            wgw += wv * gw;
         }
         let edge = (sum_sq / ring.len().max(1) as f32).sqrt();
-        let det = a11 * a22 - a12 * a12;
+        let det = uu * ww - uw * uw;
         // The weighted moments are at most the neighbour count; a ring along one line leaves
         // the tilt across it undetermined.
-        if det <= 1e-4 * (a11 + a22) * (a11 + a22) {
-            return (Vec3::ZERO, edge);
+        if det <= 1e-4 * (uu + ww) * (uu + ww) {
+            return (Vec3::ZERO, 0.0);
         }
+        // S = [a b; b c] minimising Σ w |S t − g|²: the normal equations
+        // [uu uw 0; uw uu+ww uw; 0 uw ww] (a, b, c) = (ugu, wgu + ugw, wgw), by Cramer's rule
+        // in f64 (their determinant is det × (uu + ww)).
+        let (m11, m12, m22) = (f64::from(uu), f64::from(uw), f64::from(ww));
+        let (r1, r2, r3) = (f64::from(ugu), f64::from(wgu + ugw), f64::from(wgw));
+        let inverse = 1.0 / (f64::from(det) * (m11 + m22));
+        let a = ((r1 * ((m11 + m22) * m22 - m12 * m12)) - m12 * (r2 * m22 - r3 * m12)) * inverse;
+        let b = (m11 * (r2 * m22 - r3 * m12) - r1 * m12 * m22) * inverse;
+        let c = (m11 * ((m11 + m22) * r3 - m12 * r2) + m12 * m12 * (r1 - r3)) * inverse;
+        let (a, b, c) = (a as f32, b as f32, c as f32);
+        // The heights left once the curvature is accounted for are −δ·t, to second order.
+        let b1 = -(uh + 0.5 * (a * uuu + 2.0 * b * uuw + c * uww));
+        let b2 = -(wh + 0.5 * (a * uuw + 2.0 * b * uww + c * www));
         let inverse = 1.0 / det;
-        let (dx, dy) = (
-            (b1 * a22 - b2 * a12) * inverse,
-            (a11 * b2 - a12 * b1) * inverse,
-        );
-        (frame.u * dx + frame.w * dy, edge)
+        let tilt =
+            frame.u * ((b1 * ww - b2 * uw) * inverse) + frame.w * ((uu * b2 - uw * b1) * inverse);
+        let curvature = (a * a + 2.0 * b * b + c * c).sqrt();
+        (tilt, tilt.length() / (edge * curvature + f32::MIN_POSITIVE))
     }
 
     /// Per-vertex Rusinkiewicz tensors as world tensors tangent to each of `normals`: the
