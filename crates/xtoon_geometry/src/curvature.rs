@@ -132,11 +132,18 @@ struct FaceFit {
 /// vanishes past the 1-ring.
 const SMOOTHING_RADIUS: f64 = 1.75;
 
-/// Where the raw tensor and its one-pass average disagree by less than this
-/// ([`disagreement`]) the default keeps the raw estimate ...
-const AGREE: f32 = 0.0005;
-/// ... and from this on it takes the averaged one, blending linearly in between.
-const DISAGREE: f32 = 0.002;
+/// Where the raw tensor and its one-pass average K(T) disagree by less than this
+/// ([`disagreement`]), the default removes the average's own bias in full by twicing
+/// (Tukey 1977): `2 K(T) − K(K(T))`, whose kernel is flat to fourth order, so a smooth
+/// field keeps its values while the tessellation's vertex-to-vertex scatter is still
+/// averaged out ...
+const TWICING_FULL: f32 = 0.0006;
+/// ... and from this on it takes the plain average K(T), blending linearly in between.
+/// Measured on refined normals: regular, sliver and graded meshes have medians of
+/// 0.00001–0.00027 (sphere, cylinder to ellipsoid rows), jittered ones 0.0009–0.0025; the
+/// thresholds are where no family of the accuracy tests loses more than 1 % against keeping
+/// the raw tensor below 0.0005 (the previous rule) and most gain 15–40 %.
+const TWICING_NONE: f32 = 0.0012;
 
 /// Where the raw tensor and its one-pass average disagree by less than this, the default
 /// stops at the one-pass average ...
@@ -157,8 +164,8 @@ const TILT_FULL: f32 = 0.015;
 
 /// How far a vertex's raw world tensor and its ring average (both tangent to the vertex's
 /// plane) disagree: their relative Frobenius distance. A few 1e-4 where the per-face fits
-/// agree (a regular, sliver or graded mesh, where averaging would only add its O(h²) bias),
-/// 1e-2 to 1 where they scatter (irregular tessellation, noise). Relative, so the choices
+/// agree (a regular, sliver or graded mesh, where averaging mostly adds its O(h²) bias),
+/// 1e-3 to 1 where they scatter (irregular tessellation, noise). Relative, so the choices
 /// made from it do not depend on the mesh's scale.
 #[inline(always)]
 fn disagreement(raw: &Sym, averaged: &Sym) -> f32 {
@@ -254,11 +261,12 @@ impl SurfaceMesh {
     /// vertex included) with weights `area_j · (1 − d²/R²)²`, R = [`SMOOTHING_RADIUS`] × the
     /// vertex's RMS edge length. A neighbour whose normal turns away by 90° or more lies
     /// across a crease or fold and is left out. From how much the raw tensor T and its
-    /// average K(T) [`disagree`](disagreement), each vertex keeps T (they agree: regular,
-    /// sliver, graded meshes), takes K(T) (irregular tessellations), or, where they disagree
-    /// as much as noise makes them, averages once more, K(K(T)): a 2-ring support, without
-    /// which the noise test's cylinder is at 46 % error. Shares blend linearly between the
-    /// thresholds ([`AGREE`], [`DISAGREE`], [`SCATTER`], [`NOISE`]).
+    /// average K(T) [`disagree`](disagreement), each vertex takes `2 K(T) − K(K(T))` (they
+    /// agree: regular, sliver, graded meshes, where K's bias dominates and twicing removes
+    /// it), K(T) (irregular tessellations), or, where they disagree as much as noise makes
+    /// them, K(K(T)): a 2-ring support, without which the noise test's cylinder is at 46 %
+    /// error. Shares blend linearly between the thresholds ([`TWICING_FULL`],
+    /// [`TWICING_NONE`], [`SCATTER`], [`NOISE`]).
     fn smoothed_curvature(&self, directions: bool) -> Curvature {
         let metric = self.metric();
         let n = self.vertex_count();
@@ -271,53 +279,40 @@ impl SurfaceMesh {
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
         // them: that would cost 24 bytes per vertex for the whole estimate.
         let mut tensors = vec![[0.0f32; 8]; n];
-        // Per vertex: the raw tensor in the vertex's frame, the share of the averaged one, and
-        // the share of the second average in that.
-        let mut own = vec![[0.0f32; 5]; n];
+        // Per vertex, what the second average adds: −1 (twicing) to 1 (K(K(T))), 0 for none.
+        let mut second = vec![0.0f32; n];
         tensors
             .par_chunks_mut(PARALLEL_MIN)
-            .zip(own.par_chunks_mut(PARALLEL_MIN))
+            .zip(second.par_chunks_mut(PARALLEL_MIN))
             .enumerate()
-            .for_each(|(chunk, (out, own))| {
+            .for_each(|(chunk, (out, second))| {
                 let start = chunk * PARALLEL_MIN;
-                for ((v, out), own) in (start..).zip(out).zip(own) {
+                for ((v, out), second) in (start..).zip(out).zip(second) {
                     *out = self.ring_mean(&planes, &raw, v);
-                    let frame = Frame::new(normals[v]);
-                    let [a, b, c] = frame.tangent(&raw[v]);
                     let disagreement = disagreement(&raw[v], out);
-                    *own = [
-                        a,
-                        b,
-                        c,
-                        share_between(disagreement, AGREE, DISAGREE),
-                        share_between(disagreement, SCATTER, NOISE),
-                    ];
+                    *second = share_between(disagreement, SCATTER, NOISE)
+                        - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
                 }
             });
         drop(raw);
         // The second and last pass goes straight to principal curvatures; where the first
-        // average is as good as it gets (all but noisy input) it averages no further.
+        // average is as good as it gets (irregular tessellations) it averages no further.
         Curvature::from_fn(n, self.scale, directions, |v| {
             let frame = Frame::new(normals[v]);
             if frame.n == Vec3::ZERO {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
-            let [a, b, c, alpha, beta] = own[v];
             let [mut kuu, mut kuw, mut kww] = frame.tangent(&tensors[v]);
-            if beta > 0.0 {
+            let share = second[v];
+            if share != 0.0 {
                 let [suu, suw, sww] = self.with_smoothing_weights(&planes, v, |ring_weights| {
                     self.smoothing_sum(&planes, &tensors, ring_weights, v)
                         .read(&frame)
                 });
-                kuu += beta * (suu - kuu);
-                kuw += beta * (suw - kuw);
-                kww += beta * (sww - kww);
+                kuu += share * (suu - kuu);
+                kuw += share * (suw - kuw);
+                kww += share * (sww - kww);
             }
-            let (kuu, kuw, kww) = (
-                a + alpha * (kuu - a),
-                b + alpha * (kuw - b),
-                c + alpha * (kww - c),
-            );
             let k = [f64::from(kuu), f64::from(kuw), f64::from(kww)];
             principal(
                 k,

@@ -117,9 +117,9 @@ fn smoothing_beats_the_raw_estimator_where_tessellation_is_irregular() {
 #[test]
 fn error_converges_under_refinement() {
     // Noise-free regular meshes: doubling the resolution must cut the error at least 2.5×
-    // (second order would be 4×) until it reaches float noise. That floor is the raw
-    // per-face fits' (f32 normals): 1.2e-5 on the 256-column sphere, which the adaptive
-    // default keeps where the fits agree, so "float noise" is below 2e-5.
+    // (second order would be 4×) until it reaches float noise. That floor is set by the
+    // per-face fits' f32 normals: 1.2e-5 for the raw fits on the 256-column sphere, 0.8e-5
+    // for the default, so "float noise" is below 2e-5.
     for surface in SURFACES {
         let errors: Vec<f64> = [64, 128, 256]
             .iter()

@@ -205,11 +205,11 @@ fn tolerance(name: &str) -> f64 {
         "uv-sphere-256x128" => 0.00002,
         "graded-torus-8x" => 0.0003,
         "graded-torus-8x-jittered" => 0.007,
-        "torus-1e-6" | "torus-1e6" => 0.0036,
+        "torus-1e-6" | "torus-1e6" => 0.0034,
         "torus-noise-4pc" => 0.11,
         "torus-noise-8pc" => 0.22,
         "torus-noise-16pc" => 0.40,
-        "jittered-torus-524k" | "jittered-torus-2m" => 0.003,
+        "jittered-torus-524k" | "jittered-torus-2m" => 0.0025,
         _ => unreachable!("{name}"),
     }
 }
