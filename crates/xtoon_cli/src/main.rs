@@ -759,6 +759,18 @@ impl Analysis {
     }
 }
 
+/// Hands memory that was freed back to the system. glibc's allocator keeps freed blocks below
+/// its mmap threshold (which it raises as large blocks are freed, up to 32 MiB) in its
+/// arenas, where the per-chunk buffers of the weld and the estimate would pin tens of MiB
+/// while the next stage maps its own arrays. Elsewhere this does nothing.
+fn release_free_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only walks the allocator's own free lists; it is thread-safe.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 /// Seconds spent in each stage of `analyze`.
 #[derive(Debug, Default)]
 struct Timings {
@@ -787,6 +799,7 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
     // estimator allocates its own.
     let (vertex_count, triangle_count) = (loaded.vertex_count(), loaded.triangle_count());
     drop(loaded);
+    release_free_memory();
 
     // Saliency needs the mean curvature, so curvature is computed either way. The CSV holds
     // no principal directions, so they are not computed; the columns stay per surface
@@ -794,6 +807,7 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
     let start = Instant::now();
     let mut curvature = surface.curvature_values(args.method);
     timings.curvature = start.elapsed().as_secs_f64();
+    release_free_memory();
 
     let mut columns: Vec<(&str, Vec<f32>)> = Vec::new();
     for quantity in args.attributes.quantities() {
