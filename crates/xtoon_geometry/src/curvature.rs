@@ -278,7 +278,7 @@ impl SurfaceMesh {
         let raw = self.raw_world_tensors(&normals);
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
         // them: that would cost 24 bytes per vertex for the whole estimate.
-        let mut tensors = vec![[0.0f32; 8]; n];
+        let mut tensors = vec![[0.0f32; 6]; n];
         // Per vertex, what the second average adds: −1 (twicing) to 1 (K(K(T))), 0 for none.
         let mut second = vec![0.0f32; n];
         tensors
@@ -288,8 +288,9 @@ impl SurfaceMesh {
             .for_each(|(chunk, (out, second))| {
                 let start = chunk * PARALLEL_MIN;
                 for ((v, out), second) in (start..).zip(out).zip(second) {
-                    *out = self.ring_mean(&planes, &raw, v);
-                    let disagreement = disagreement(&raw[v], out);
+                    let mean = self.ring_mean(&planes, &raw, v);
+                    let disagreement = disagreement(&unpack(&raw[v]), &mean);
+                    *out = pack(&mean);
                     *second = share_between(disagreement, SCATTER, NOISE)
                         - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
                 }
@@ -302,7 +303,7 @@ impl SurfaceMesh {
             if frame.n == Vec3::ZERO {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
-            let [mut kuu, mut kuw, mut kww] = frame.tangent(&tensors[v]);
+            let [mut kuu, mut kuw, mut kww] = frame.tangent(&unpack(&tensors[v]));
             let share = second[v];
             if share != 0.0 {
                 let [suu, suw, sww] = self.with_smoothing_weights(&planes, v, |ring_weights| {
@@ -449,19 +450,22 @@ impl SurfaceMesh {
     /// those of its corners the chunk owns. Faces spanning two chunks are fitted by both;
     /// chunks are large and the vertices are in a spatial order, so that is a few per cent
     /// of the faces. Faces are fitted eight at a time ([`batch`]).
-    fn raw_world_tensors(&self, normals: &[Vec3]) -> Vec<Sym> {
+    fn raw_world_tensors(&self, normals: &[Vec3]) -> Vec<Packed> {
         let metric = self.metric();
         let n = self.vertex_count();
-        let mut raw = vec![[0.0f32; 8]; n];
-        raw.par_chunks_mut(VERTEX_CHUNK)
-            .enumerate()
-            .for_each(|(chunk, out)| {
+        let mut raw = vec![[0.0f32; 6]; n];
+        raw.par_chunks_mut(VERTEX_CHUNK).enumerate().for_each_init(
+            Vec::new,
+            |sums: &mut Vec<Sym>, (chunk, packed)| {
                 let start = chunk * VERTEX_CHUNK;
-                let owned = start as u32..(start + out.len()) as u32;
-                // Written before the adds read them, so that fresh pages are not first mapped
-                // to the shared zero page and then copied on write (with a TLB shoot-down
-                // across threads: a third of this stage's time when measured).
-                out.fill([0.0; 8]);
+                let owned = start as u32..(start + packed.len()) as u32;
+                // Sums in 8 lanes (one add per corner), reused from chunk to chunk so that
+                // fresh pages are not first mapped to the shared zero page and then copied
+                // on write (with a TLB shoot-down across threads: a third of this stage's
+                // time when measured).
+                sums.clear();
+                sums.resize(packed.len(), [0.0; 8]);
+                let out = &mut sums[..];
                 let mut batch: [&[u32; 3]; BATCH] = [&[0; 3]; BATCH];
                 let mut len = 0;
                 for face in self.chunk_faces(chunk) {
@@ -475,20 +479,21 @@ impl SurfaceMesh {
                 if len > 0 {
                     self.accumulate_face_batch(&batch[..len], normals, &owned, out);
                 }
-                for (v, tensor) in (start..).zip(out.iter_mut()) {
+                for ((v, sum), tensor) in (start..).zip(out.iter()).zip(packed.iter_mut()) {
                     let area = metric.point_areas[v] as f32;
                     if area > 0.0 {
-                        *tensor = project(&scaled(tensor, 1.0 / area), normals[v]);
+                        *tensor = pack(&project(&scaled(sum, 1.0 / area), normals[v]));
                     }
                 }
-            });
+            },
+        );
         raw
     }
 
     /// One smoothing step at `v`: the weighted mean of its own and its 1-ring's world
     /// `tensors`, as a world tensor tangent to `v`'s plane.
     #[inline(always)]
-    fn ring_mean(&self, planes: &TangentPlanes, tensors: &[Sym], v: usize) -> Sym {
+    fn ring_mean(&self, planes: &TangentPlanes, tensors: &[Packed], v: usize) -> Sym {
         self.with_smoothing_weights(planes, v, |ring_weights| {
             self.smoothing_sum(planes, tensors, ring_weights, v)
                 .mean_in_plane(planes.normals[v])
@@ -502,15 +507,15 @@ impl SurfaceMesh {
     fn smoothing_sum(
         &self,
         planes: &TangentPlanes,
-        tensors: &[Sym],
+        tensors: &[Packed],
         ring_weights: &[f32],
         v: usize,
     ) -> Transport {
         let mut sum = Transport::default();
-        sum.add_own(planes.areas[v] as f32, &tensors[v]);
+        sum.add_own(planes.areas[v] as f32, &unpack(&tensors[v]));
         for (&j, &w) in self.neighbors(v).iter().zip(ring_weights) {
             let j = j as usize;
-            sum.add(w, &tensors[j], planes.normals[j]);
+            sum.add(w, &unpack(&tensors[j]), planes.normals[j]);
         }
         sum
     }
@@ -847,8 +852,22 @@ fn sym_norm(m: &Sym) -> f32 {
 }
 
 /// Symmetric 3×3 tensor in world coordinates, components `xx xy xz yy yz zz`, then two
-/// zero lanes: stored arrays of them load and accumulate as one `f32x8` each.
+/// zero lanes, so that it loads and accumulates as one `f32x8`.
 type Sym = [f32; 8];
+
+/// A [`Sym`] as stored per vertex, without the zero lanes: 8 bytes per tensor less to hold
+/// and to stream through the cache.
+type Packed = [f32; 6];
+
+#[inline(always)]
+fn pack(m: &Sym) -> Packed {
+    [m[0], m[1], m[2], m[3], m[4], m[5]]
+}
+
+#[inline(always)]
+fn unpack(p: &Packed) -> Sym {
+    [p[0], p[1], p[2], p[3], p[4], p[5], 0.0, 0.0]
+}
 
 /// The vertices' tangent planes (unit normals) and point areas, which the smoothing weighs
 /// neighbours by.
