@@ -208,7 +208,7 @@ impl SurfaceMesh {
 
     /// Every face's fit ([`SurfaceMesh::fit_faces`]), in face order.
     fn face_fits(&self) -> Vec<FaceFit> {
-        let normals = &self.metric().normals;
+        let normals = self.normals();
         let mut fits = vec![FaceFit::default(); self.faces.len()];
         fits.par_chunks_mut(BATCH)
             .zip(self.faces.par_chunks(BATCH))
@@ -228,9 +228,9 @@ impl SurfaceMesh {
     /// [`tangent_frame`] gives for the vertex normal.
     fn rusinkiewicz_tensors(&self) -> Vec<[f64; 3]> {
         let fits = self.face_fits();
-        let metric = self.metric();
+        let face_normals = self.normals();
         par_map(self.vertex_count(), |v| {
-            let normal = metric.normals[v].as_dvec3();
+            let normal = face_normals[v].as_dvec3();
             let (u, w) = tangent_frame(normal);
             let mut k = [0.0; 3];
             let mut weight = 0.0;
@@ -268,12 +268,13 @@ impl SurfaceMesh {
     /// error. Shares blend linearly between the thresholds ([`TWICING_FULL`],
     /// [`TWICING_NONE`], [`SCATTER`], [`NOISE`]).
     fn smoothed_curvature(&self, directions: bool) -> Curvature {
-        let metric = self.metric();
         let n = self.vertex_count();
-        let normals = self.refined_normals();
+        // The face-averaged normals are only the refinement's input: unless cached, they
+        // are freed before the tensors are allocated (12 bytes per vertex off the peak).
+        let normals = self.refined_normals(&self.face_averaged_normals());
         let planes = TangentPlanes {
             normals: &normals,
-            areas: &metric.point_areas,
+            areas: self.point_areas(),
         };
         let raw = self.raw_world_tensors(&normals);
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
@@ -345,8 +346,7 @@ impl SurfaceMesh {
     /// already second order (the tilt there is O(h²): its ratio falls with h) and the 1-ring
     /// fit's own error would only add to them (0.023 → 0.037 % on the regular torus); on
     /// jittered ones the ratio stays near 0.02 at every resolution.
-    fn refined_normals(&self) -> Vec<Vec3> {
-        let normals = &self.metric().normals;
+    fn refined_normals(&self, normals: &[Vec3]) -> Vec<Vec3> {
         par_map(self.vertex_count(), |v| {
             let normal = normals[v];
             if normal == Vec3::ZERO {
@@ -451,7 +451,7 @@ impl SurfaceMesh {
     /// chunks are large and the vertices are in a spatial order, so that is a few per cent
     /// of the faces. Faces are fitted eight at a time ([`batch`]).
     fn raw_world_tensors(&self, normals: &[Vec3]) -> Vec<Packed> {
-        let metric = self.metric();
+        let areas = self.point_areas();
         let n = self.vertex_count();
         let mut raw = vec![[0.0f32; 6]; n];
         raw.par_chunks_mut(VERTEX_CHUNK).enumerate().for_each_init(
@@ -480,7 +480,7 @@ impl SurfaceMesh {
                     self.accumulate_face_batch(&batch[..len], normals, &owned, out);
                 }
                 for ((v, sum), tensor) in (start..).zip(out.iter()).zip(packed.iter_mut()) {
-                    let area = metric.point_areas[v] as f32;
+                    let area = areas[v] as f32;
                     if area > 0.0 {
                         *tensor = pack(&project(&scaled(sum, 1.0 / area), normals[v]));
                     }
@@ -581,7 +581,7 @@ impl SurfaceMesh {
     /// curvature along edge ij and w_ij the area of the faces on that edge; the principal
     /// curvatures follow from M's tangent eigenvalues m1, m2 as k1 = 3m1 − m2, k2 = 3m2 − m1.
     fn taubin_tensors(&self) -> Vec<[f64; 3]> {
-        let metric = self.metric();
+        let face_normals = self.normals();
         let face_areas: Vec<f64> = self
             .faces
             .iter()
@@ -591,7 +591,7 @@ impl SurfaceMesh {
             })
             .collect();
         par_map(self.vertex_count(), |v| {
-            let normal = metric.normals[v].as_dvec3();
+            let normal = face_normals[v].as_dvec3();
             let (u, w) = tangent_frame(normal);
             let p = self.positions[v];
             let mut m = [0.0; 3];
@@ -630,7 +630,7 @@ impl SurfaceMesh {
     }
 
     fn meyer_curvature(&self, directions: bool) -> Curvature {
-        let metric = self.metric();
+        let (face_normals, point_areas) = (self.normals(), self.point_areas());
         let n = self.vertex_count();
         let mut laplace = vec![DVec3::ZERO; n];
         let mut angle_sum = vec![0.0f64; n];
@@ -651,12 +651,12 @@ impl SurfaceMesh {
             }
         }
         let mean_and_gauss = |v: usize| {
-            let area = metric.point_areas[v];
+            let area = point_areas[v];
             if area <= 0.0 {
                 return (0.0, 0.0);
             }
             // Σ cot·(p_j − p_i) = 2A·Δp and Δp = −2H·n.
-            let h = -laplace[v].dot(metric.normals[v].as_dvec3()) / (4.0 * area);
+            let h = -laplace[v].dot(face_normals[v].as_dvec3()) / (4.0 * area);
             let defect = if self.boundary[v] { PI } else { 2.0 * PI } - angle_sum[v];
             (h, defect / area)
         };
@@ -675,7 +675,7 @@ impl SurfaceMesh {
 
     /// Diagonalises each tangent tensor and converts to input units.
     fn principal_from_tensors(&self, tensors: &[[f64; 3]], directions: bool) -> Curvature {
-        let normals = &self.metric().normals;
+        let normals = self.normals();
         Curvature::from_fn(tensors.len(), self.scale, directions, |v| {
             let normal = normals[v].as_dvec3();
             if normal == DVec3::ZERO {

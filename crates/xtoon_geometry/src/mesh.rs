@@ -1,6 +1,7 @@
 //! Validated, welded, scale-normalised triangle surface with its adjacency, vertex normals
 //! and mixed Voronoi areas.
 
+use std::borrow::Cow;
 use std::sync::OnceLock;
 
 use glam::{DVec3, Vec3};
@@ -106,9 +107,12 @@ pub struct SurfaceMesh {
     /// Faces incident to each vertex (CSR), built on first use: the default estimator does
     /// not need them, and they would cost 28 bytes per vertex for its whole run.
     pub(crate) incidence: OnceLock<Incidence>,
-    /// Normals and areas, computed on first use so that building the topology (the "weld"
-    /// phase) and estimating curvature are timed and paid for separately.
-    pub(crate) metric: OnceLock<Metric>,
+    /// Normals and areas, computed on first use (in one pass) so that building the topology
+    /// (the "weld" phase) and estimating curvature are timed and paid for separately. Two
+    /// caches, because the default curvature estimator replaces the normals with refined
+    /// ones and need not keep them ([`SurfaceMesh::face_averaged_normals`]).
+    pub(crate) normals: OnceLock<Vec<Vec3>>,
+    pub(crate) point_areas: OnceLock<Vec<f64>>,
 }
 
 /// Vertex-to-face incidence in CSR form, each vertex's faces in increasing order.
@@ -277,7 +281,8 @@ impl SurfaceMesh {
             neighbors: Vec::new(),
             boundary: Vec::new(),
             incidence: OnceLock::new(),
-            metric: OnceLock::new(),
+            normals: OnceLock::new(),
+            point_areas: OnceLock::new(),
         };
         mesh.build_rings();
         mesh
@@ -287,17 +292,33 @@ impl SurfaceMesh {
     #[doc(hidden)]
     pub fn clone_topology(&self) -> Self {
         let mut copy = self.clone();
-        copy.metric = OnceLock::new();
+        copy.normals = OnceLock::new();
+        copy.point_areas = OnceLock::new();
         copy
     }
 
-    /// Normals and point areas, computed once.
+    /// The face-averaged normals, from the cache if they are there; otherwise computed (with
+    /// the point areas, which are cached) and returned without caching them, so that a caller
+    /// that only needs them for a while can free them.
+    pub(crate) fn face_averaged_normals(&self) -> Cow<'_, [Vec3]> {
+        if let Some(normals) = self.normals.get() {
+            return Cow::Borrowed(normals);
+        }
+        let Metric {
+            normals,
+            point_areas,
+        } = self.compute_metric();
+        let _ = self.point_areas.set(point_areas);
+        Cow::Owned(normals)
+    }
+
+    /// Normals and point areas.
     ///
     /// Face-major within vertex chunks ([`chunk_faces`](Self::chunk_faces)): each face's
     /// cross product, edge lengths and corner areas are computed once per chunk instead of
     /// once per corner.
-    pub(crate) fn metric(&self) -> &Metric {
-        self.metric.get_or_init(|| {
+    fn compute_metric(&self) -> Metric {
+        {
             let n = self.vertex_count();
             let mut metric = Metric {
                 normals: vec![Vec3::ZERO; n],
@@ -348,7 +369,7 @@ impl SurfaceMesh {
                     }
                 });
             metric
-        })
+        }
     }
 
     /// Every face with a corner in vertex chunk `chunk` (vertices `chunk × VERTEX_CHUNK`
@@ -418,13 +439,21 @@ impl SurfaceMesh {
     /// Unit vertex normals (Max 1999 weighting), zero for isolated vertices.
     /// Length: surface vertex count.
     pub fn normals(&self) -> &[Vec3] {
-        &self.metric().normals
+        self.normals.get_or_init(|| {
+            let metric = self.compute_metric();
+            let _ = self.point_areas.set(metric.point_areas);
+            metric.normals
+        })
     }
 
     /// Mixed Voronoi area of each surface vertex (Meyer et al. 2003), in normalised units
     /// (multiply by `scale²` for input units). Length: surface vertex count.
     pub fn point_areas(&self) -> &[f64] {
-        &self.metric().point_areas
+        self.point_areas.get_or_init(|| {
+            let metric = self.compute_metric();
+            let _ = self.normals.set(metric.normals);
+            metric.point_areas
+        })
     }
 
     /// Whether each surface vertex lies on an open boundary or a non-manifold edge.
