@@ -213,3 +213,36 @@ fn a_large_soup_welds_to_the_indexed_surface_bit_for_bit() {
         );
     }
 }
+
+#[test]
+fn cached_or_not_the_normals_and_the_estimate_are_the_same() {
+    // The default estimator borrows the face-averaged normals when they are cached and
+    // otherwise computes them without caching (to free them once refined): either way the
+    // estimate, and the normals and areas asked for afterwards, must be the same bits.
+    let sphere = tessellate(
+        Surface::REFERENCE[2],
+        96,
+        48,
+        Tessellation::Jittered { amount: 0.5 },
+        5,
+    );
+    let asked_first = SurfaceMesh::new(&sphere.positions, &sphere.indices).unwrap();
+    let normals_first = asked_first.normals().to_vec();
+    let with_cache = asked_first.curvature(CurvatureMethod::default());
+
+    let estimated_first = SurfaceMesh::new(&sphere.positions, &sphere.indices).unwrap();
+    let without_cache = estimated_first.curvature(CurvatureMethod::default());
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&with_cache.mean), bits(&without_cache.mean));
+    assert_eq!(bits(&with_cache.gauss), bits(&without_cache.gauss));
+    let normal_bits = |v: &[Vec3]| {
+        v.iter()
+            .map(|n| n.to_array().map(f32::to_bits))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        normal_bits(&normals_first),
+        normal_bits(estimated_first.normals())
+    );
+    assert_eq!(asked_first.point_areas(), estimated_first.point_areas());
+}
