@@ -141,7 +141,7 @@ const TWICING_FULL: f32 = 0.0006;
 /// ... and from this on it takes the plain average K(T), blending linearly in between.
 /// Measured on refined normals: regular, sliver and graded meshes have medians of
 /// 0.00001–0.00027 (sphere, cylinder to ellipsoid rows), jittered ones 0.0009–0.0025; the
-/// thresholds are where no family of the accuracy tests loses more than 1 % against keeping
+/// thresholds are where no family of the accuracy tests loses more than 1.1 % against keeping
 /// the raw tensor below 0.0005 (the previous rule) and most gain 15–40 %.
 const TWICING_NONE: f32 = 0.0012;
 
@@ -339,7 +339,8 @@ impl SurfaceMesh {
     /// order, a neighbour at offset d (tangent part t) lies at height
     /// `d·n = −½ tᵀS t − δ·t + O(h³)` if the true normal is `n + δ`; the least-squares δ over
     /// the ring is second-order accurate. The default's error on that torus goes from 0.58 %
-    /// on face-averaged normals to 0.19 %.
+    /// on face-averaged normals to 0.19 % (0.17 % with the twicing rule of
+    /// [`smoothed_curvature`](Self::smoothed_curvature)).
     ///
     /// The tilt is applied only where it is large against `h × |S|` ([`TILT_KEEP`],
     /// [`TILT_FULL`]): on regular, sliver and graded meshes the face-averaged normals are

@@ -318,58 +318,56 @@ impl SurfaceMesh {
     /// cross product, edge lengths and corner areas are computed once per chunk instead of
     /// once per corner.
     fn compute_metric(&self) -> Metric {
-        {
-            let n = self.vertex_count();
-            let mut metric = Metric {
-                normals: vec![Vec3::ZERO; n],
-                point_areas: vec![0.0; n],
-            };
-            metric
-                .normals
-                .par_chunks_mut(VERTEX_CHUNK)
-                .zip(metric.point_areas.par_chunks_mut(VERTEX_CHUNK))
-                .enumerate()
-                .for_each(|(chunk, (normals, areas))| {
-                    let start = chunk * VERTEX_CHUNK;
-                    let owned = start as u32..(start + normals.len()) as u32;
-                    // Written before the adds read them, so that fresh pages are not first
-                    // mapped to the shared zero page and then copied on write.
-                    normals.fill(Vec3::ZERO);
-                    areas.fill(0.0);
-                    for face in self.chunk_faces(chunk) {
-                        // (Indexing, not `array::map`, which is not always inlined.)
-                        let p = [
-                            self.positions[face[0] as usize],
-                            self.positions[face[1] as usize],
-                            self.positions[face[2] as usize],
-                        ];
-                        // Edge i is opposite corner i.
-                        let (e0, e1) = (p[2] - p[1], p[0] - p[2]);
-                        let cross = e0.cross(e1);
-                        let l2 = [
-                            e0.length_squared(),
-                            e1.length_squared(),
-                            (e0 + e1).length_squared(),
-                        ];
-                        let corner_areas = mixed_corner_areas(l2, 0.5 * cross.length());
-                        // Max (1999) weights, exact for vertices on a sphere: the cross
-                        // product over the squared lengths of the corner's two edges, which
-                        // are the edges not opposite it.
-                        let inverse = 1.0 / (l2[0] * l2[1] * l2[2]);
-                        for (c, &v) in face.iter().enumerate() {
-                            if owned.contains(&v) {
-                                let i = (v - owned.start) as usize;
-                                normals[i] += (cross * (l2[c] * inverse)).as_vec3();
-                                areas[i] += corner_areas[c];
-                            }
+        let n = self.vertex_count();
+        let mut metric = Metric {
+            normals: vec![Vec3::ZERO; n],
+            point_areas: vec![0.0; n],
+        };
+        metric
+            .normals
+            .par_chunks_mut(VERTEX_CHUNK)
+            .zip(metric.point_areas.par_chunks_mut(VERTEX_CHUNK))
+            .enumerate()
+            .for_each(|(chunk, (normals, areas))| {
+                let start = chunk * VERTEX_CHUNK;
+                let owned = start as u32..(start + normals.len()) as u32;
+                // Written before the adds read them, so that fresh pages are not first
+                // mapped to the shared zero page and then copied on write.
+                normals.fill(Vec3::ZERO);
+                areas.fill(0.0);
+                for face in self.chunk_faces(chunk) {
+                    // (Indexing, not `array::map`, which is not always inlined.)
+                    let p = [
+                        self.positions[face[0] as usize],
+                        self.positions[face[1] as usize],
+                        self.positions[face[2] as usize],
+                    ];
+                    // Edge i is opposite corner i.
+                    let (e0, e1) = (p[2] - p[1], p[0] - p[2]);
+                    let cross = e0.cross(e1);
+                    let l2 = [
+                        e0.length_squared(),
+                        e1.length_squared(),
+                        (e0 + e1).length_squared(),
+                    ];
+                    let corner_areas = mixed_corner_areas(l2, 0.5 * cross.length());
+                    // Max (1999) weights, exact for vertices on a sphere: the cross
+                    // product over the squared lengths of the corner's two edges, which
+                    // are the edges not opposite it.
+                    let inverse = 1.0 / (l2[0] * l2[1] * l2[2]);
+                    for (c, &v) in face.iter().enumerate() {
+                        if owned.contains(&v) {
+                            let i = (v - owned.start) as usize;
+                            normals[i] += (cross * (l2[c] * inverse)).as_vec3();
+                            areas[i] += corner_areas[c];
                         }
                     }
-                    for normal in normals.iter_mut() {
-                        *normal = normal.try_normalize().unwrap_or(Vec3::ZERO);
-                    }
-                });
-            metric
-        }
+                }
+                for normal in normals.iter_mut() {
+                    *normal = normal.try_normalize().unwrap_or(Vec3::ZERO);
+                }
+            });
+        metric
     }
 
     /// Every face with a corner in vertex chunk `chunk` (vertices `chunk × VERTEX_CHUNK`
