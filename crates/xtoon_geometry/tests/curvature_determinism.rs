@@ -219,18 +219,18 @@ fn cached_or_not_the_normals_and_the_estimate_are_the_same() {
     // The default estimator borrows the face-averaged normals when they are cached and
     // otherwise computes them without caching (to free them once refined): either way the
     // estimate, and the normals and areas asked for afterwards, must be the same bits.
-    let sphere = tessellate(
+    let torus = tessellate(
         Surface::REFERENCE[2],
         96,
         48,
         Tessellation::Jittered { amount: 0.5 },
         5,
     );
-    let asked_first = SurfaceMesh::new(&sphere.positions, &sphere.indices).unwrap();
+    let asked_first = SurfaceMesh::new(&torus.positions, &torus.indices).unwrap();
     let normals_first = asked_first.normals().to_vec();
     let with_cache = asked_first.curvature(CurvatureMethod::default());
 
-    let estimated_first = SurfaceMesh::new(&sphere.positions, &sphere.indices).unwrap();
+    let estimated_first = SurfaceMesh::new(&torus.positions, &torus.indices).unwrap();
     let without_cache = estimated_first.curvature(CurvatureMethod::default());
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&with_cache.mean), bits(&without_cache.mean));
