@@ -466,21 +466,20 @@ impl SurfaceMesh {
                 // time when measured).
                 sums.clear();
                 sums.resize(packed.len(), [0.0; 8]);
-                let out = &mut sums[..];
                 let mut batch: [&[u32; 3]; BATCH] = [&[0; 3]; BATCH];
                 let mut len = 0;
                 for face in self.chunk_faces(chunk) {
                     batch[len] = face;
                     len += 1;
                     if len == BATCH {
-                        self.accumulate_face_batch(&batch, normals, &owned, out);
+                        self.accumulate_face_batch(&batch, normals, &owned, sums);
                         len = 0;
                     }
                 }
                 if len > 0 {
-                    self.accumulate_face_batch(&batch[..len], normals, &owned, out);
+                    self.accumulate_face_batch(&batch[..len], normals, &owned, sums);
                 }
-                for ((v, sum), tensor) in (start..).zip(out.iter()).zip(packed.iter_mut()) {
+                for ((v, sum), tensor) in (start..).zip(sums.iter()).zip(packed.iter_mut()) {
                     let area = areas[v] as f32;
                     if area > 0.0 {
                         *tensor = pack(&project(&scaled(sum, 1.0 / area), normals[v]));

@@ -437,11 +437,8 @@ impl SurfaceMesh {
     /// Unit vertex normals (Max 1999 weighting), zero for isolated vertices.
     /// Length: surface vertex count.
     pub fn normals(&self) -> &[Vec3] {
-        self.normals.get_or_init(|| {
-            let metric = self.compute_metric();
-            let _ = self.point_areas.set(metric.point_areas);
-            metric.normals
-        })
+        self.normals
+            .get_or_init(|| self.face_averaged_normals().into_owned())
     }
 
     /// Mixed Voronoi area of each surface vertex (Meyer et al. 2003), in normalised units

@@ -232,17 +232,12 @@ fn cached_or_not_the_normals_and_the_estimate_are_the_same() {
 
     let estimated_first = SurfaceMesh::new(&torus.positions, &torus.indices).unwrap();
     let without_cache = estimated_first.curvature(CurvatureMethod::default());
-    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&with_cache.mean), bits(&without_cache.mean));
-    assert_eq!(bits(&with_cache.gauss), bits(&without_cache.gauss));
-    let normal_bits = |v: &[Vec3]| {
-        v.iter()
-            .map(|n| n.to_array().map(f32::to_bits))
-            .collect::<Vec<_>>()
-    };
     assert_eq!(
-        normal_bits(&normals_first),
-        normal_bits(estimated_first.normals())
+        digest(&with_cache, &normals_first, asked_first.point_areas()),
+        digest(
+            &without_cache,
+            estimated_first.normals(),
+            estimated_first.point_areas()
+        )
     );
-    assert_eq!(asked_first.point_areas(), estimated_first.point_areas());
 }
