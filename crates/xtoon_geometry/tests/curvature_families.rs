@@ -201,7 +201,8 @@ fn families(large: bool) -> Vec<(String, TestSurface)> {
 /// Tolerances: the default's error measured when this test was written, with a margin.
 fn tolerance(name: &str) -> f64 {
     match name {
-        "uv-sphere-64x32" => 0.00001,
+        // 1.2 × the raw fits' 6.9e-7 is 8.3e-7: the default is at 8.0e-7.
+        "uv-sphere-64x32" => 0.000001,
         "uv-sphere-256x128" => 0.00002,
         "graded-torus-8x" => 0.0003,
         "graded-torus-8x-jittered" => 0.007,

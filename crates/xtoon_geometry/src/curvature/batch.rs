@@ -360,7 +360,10 @@ impl SurfaceMesh {
             t.z * p.z + b.z * q.z,
         ];
 
-        let (zero, half) = (f32x8::ZERO, f32x8::splat(0.5));
+        let (zero, one, two) = (f32x8::ZERO, f32x8::splat(1.0), f32x8::splat(2.0));
+        // Past 120° between the normals (a fold) the rotation stops being meaningful; the
+        // bound only keeps the weights finite there.
+        let least = f32x8::splat(0.5);
         for (corner, area) in corner_areas.iter().enumerate() {
             if !batch.iter().any(|f| owned.contains(&f[corner])) {
                 continue;
@@ -370,17 +373,23 @@ impl SurfaceMesh {
                 *receiver = normals[face(l)[corner] as usize];
             }
             let receiver = V3::gather(&receivers);
-            // Read in the receiving vertex's plane (`Transport`): S − ½(m gᵀ + g mᵀ) with
-            // g = S·receiver and m the face normal.
+            // Read in the receiving vertex's plane through the minimal rotation that takes it
+            // to the face's (`Transport`, without its truncation: here each receiver is
+            // known): S − k (m gᵀ + g mᵀ) + k² (n·g) m mᵀ, with n the receiver's normal, m the
+            // face's, g = S n and k = 1 / (1 + n·m). Truncated to k = ½ and no last term, as
+            // the ring averages are, it would leave a bias of O(θ⁴) that twicing cannot remove
+            // (3e-6 of H on a 64 × 32 UV sphere, 30 times the raw fits').
             let g = sym_mul(&tensor, receiver);
             let m = n;
+            let k = one / (one + receiver.dot(m)).max(least);
+            let s = k * k * g.dot(receiver);
             let weighted = f32x8::transpose([
-                (tensor[0] - m.x * g.x) * *area,
-                (tensor[1] - half * (m.x * g.y + g.x * m.y)) * *area,
-                (tensor[2] - half * (m.x * g.z + g.x * m.z)) * *area,
-                (tensor[3] - m.y * g.y) * *area,
-                (tensor[4] - half * (m.y * g.z + g.y * m.z)) * *area,
-                (tensor[5] - m.z * g.z) * *area,
+                (tensor[0] - k * (two * m.x * g.x) + s * m.x * m.x) * *area,
+                (tensor[1] - k * (m.x * g.y + g.x * m.y) + s * m.x * m.y) * *area,
+                (tensor[2] - k * (m.x * g.z + g.x * m.z) + s * m.x * m.z) * *area,
+                (tensor[3] - k * (two * m.y * g.y) + s * m.y * m.y) * *area,
+                (tensor[4] - k * (m.y * g.z + g.y * m.z) + s * m.y * m.z) * *area,
+                (tensor[5] - k * (two * m.z * g.z) + s * m.z * m.z) * *area,
                 zero,
                 zero,
             ]);
