@@ -6,11 +6,12 @@
 //!   accumulated per vertex in a rotated tangent frame, weighted by mixed Voronoi corner areas.
 //!   Each face's 3×3 normal equations are solved exactly in f64 (trimesh2 2.13 takes a
 //!   shortcut there that costs 8–26 % mean-curvature error on tori and ellipsoids).
-//! - [`CurvatureMethod::Smoothed`] (the default): the Rusinkiewicz estimate, averaged twice
-//!   over each vertex's 1-ring (a 2-ring support) with area × `(1 − d²/R²)²` weights, R set
-//!   by the local (root-mean-square) edge length, where the per-face fits scatter; where they
-//!   already agree (regular, sliver and graded meshes) it keeps the raw estimate, whose error
-//!   there is lower than the averaging's bias. Raw per-face fits are noisy on irregular
+//! - [`CurvatureMethod::Smoothed`] (the default): the Rusinkiewicz estimate, averaged over
+//!   each vertex's 1-ring with area × `(1 − d²/R²)²` weights, R set by the local
+//!   (root-mean-square) edge length, where the per-face fits scatter, and averaged again, up
+//!   to five times in all, where they scatter as much as noise makes them; where they already
+//!   agree (regular, sliver and graded meshes) it removes the average's own bias by twicing,
+//!   so its error there is below the raw estimate's. Raw per-face fits are noisy on irregular
 //!   tessellations; this averaging is what brings the error down there (see
 //!   `docs/curvature.md`). For speed
 //!   it carries tensors as 3D world-space tensors with a second-order transport correction
@@ -154,6 +155,25 @@ const SCATTER: f32 = 0.02;
 /// normal noise is above 0.05 at 90 % of the vertices (median 0.11).
 const NOISE: f32 = 0.05;
 
+/// How many ring averages a vertex gets in all where its fits disagree as much as noise
+/// makes them ([`NOISE`]): a support of about five rings, libigl's default radius for its
+/// quadric fit. Measured on the noise families (8 % of an edge on four surfaces; 4, 8 and
+/// 16 % on a torus): two averages leave 8.6–31.7 % error, five 5.1–15.9 %, below libigl's
+/// quadric fit on each (12.1–26.3 %); more keep lowering these errors but would flatten
+/// features a few rings wide on real scans.
+const NOISE_AVERAGES: usize = 5;
+
+/// Where a noisy vertex's ring resolves the curvature, h·|K(T)| (the ring's RMS edge length
+/// times the Frobenius norm of the averaged tensor) below this (an edge spans under about
+/// 14° of a sphere's arc), its disagreement is noise and it takes the deeper average in
+/// full ...
+const NOISE_RESOLVED: f32 = 0.25;
+/// ... and from this on (about 29°) none: there the shape varies as fast as the ring samples
+/// it (a low-poly model's features), which a wider average would only blur. Measured: the
+/// noise families have 90 % of their vertices below 0.09–0.22; a 290-vertex glTF fox has
+/// 90 % above 0.56, a 2,930-vertex cow a median of 0.29.
+const NOISE_UNRESOLVED: f32 = 0.5;
+
 /// Where the tilt that [`SurfaceMesh::refined_normals`] finds is below this fraction of
 /// (RMS edge length × curvature), the face-averaged normal is kept ...
 const TILT_KEEP: f32 = 0.006;
@@ -264,8 +284,9 @@ impl SurfaceMesh {
     /// average K(T) [`disagree`](disagreement), each vertex takes `2 K(T) − K(K(T))` (they
     /// agree: regular, sliver, graded meshes, where K's bias dominates and twicing removes
     /// it), K(T) (irregular tessellations), or, where they disagree as much as noise makes
-    /// them, K(K(T)): a 2-ring support, without which the noise test's cylinder is at 46 %
-    /// error. Shares blend linearly between the thresholds ([`TWICING_FULL`],
+    /// them, a deeper average, K^5(T) ([`NOISE_AVERAGES`], [`noise_averages`](Self::noise_averages)):
+    /// a support of about five rings, without which the noise test's cylinder is at 32 %
+    /// error (16 % with it). Shares blend linearly between the thresholds ([`TWICING_FULL`],
     /// [`TWICING_NONE`], [`SCATTER`], [`NOISE`]).
     fn smoothed_curvature(&self, directions: bool) -> Curvature {
         let n = self.vertex_count();
@@ -276,27 +297,9 @@ impl SurfaceMesh {
             normals: &normals,
             areas: self.point_areas(),
         };
-        let raw = self.raw_world_tensors(&normals);
-        // Each pass computes its weights again (about 3 % of the time) rather than keeping
-        // them: that would cost 24 bytes per vertex for the whole estimate.
-        let mut tensors = vec![[0.0f32; 6]; n];
-        // Per vertex, what the second average adds: −1 (twicing) to 1 (K(K(T))), 0 for none.
-        let mut second = vec![0.0f32; n];
-        tensors
-            .par_chunks_mut(PARALLEL_MIN)
-            .zip(second.par_chunks_mut(PARALLEL_MIN))
-            .enumerate()
-            .for_each(|(chunk, (out, second))| {
-                let start = chunk * PARALLEL_MIN;
-                for ((v, out), second) in (start..).zip(out).zip(second) {
-                    let mean = self.ring_mean(&planes, &raw, v);
-                    let disagreement = disagreement(&unpack(&raw[v]), &mean);
-                    *out = pack(&mean);
-                    *second = share_between(disagreement, SCATTER, NOISE)
-                        - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
-                }
-            });
-        drop(raw);
+        let (tensors, second) = self.first_average(&planes);
+        // Where noise leaves even two averages rough, those vertices read a deeper average.
+        let deep = self.noise_averages(&planes, &tensors, &second);
         // The second and last pass goes straight to principal curvatures; where the first
         // average is as good as it gets (irregular tessellations) it averages no further.
         Curvature::from_fn(n, self.scale, directions, |v| {
@@ -307,9 +310,23 @@ impl SurfaceMesh {
             let [mut kuu, mut kuw, mut kww] = frame.tangent(&unpack(&tensors[v]));
             let share = second[v];
             if share != 0.0 {
+                let deep_share = match &deep {
+                    Some(deep) if share > 0.0 => deep.share[v],
+                    _ => 0.0,
+                };
                 let [suu, suw, sww] = self.with_smoothing_weights(&planes, v, |ring_weights| {
-                    self.smoothing_sum(&planes, &tensors, ring_weights, v)
-                        .read(&frame)
+                    let average = |source: &[Packed]| {
+                        self.smoothing_sum(&planes, source, ring_weights, v)
+                            .read(&frame)
+                    };
+                    match &deep {
+                        Some(deep) if deep_share == 1.0 => average(&deep.tensors),
+                        Some(deep) if deep_share > 0.0 => {
+                            let (twice, deeper) = (average(&tensors), average(&deep.tensors));
+                            std::array::from_fn(|i| twice[i] + deep_share * (deeper[i] - twice[i]))
+                        }
+                        _ => average(&tensors),
+                    }
                 });
                 kuu += share * (suu - kuu);
                 kuw += share * (suw - kuw);
@@ -322,6 +339,105 @@ impl SurfaceMesh {
                 frame.w.as_dvec3(),
                 frame.n.as_dvec3(),
             )
+        })
+    }
+
+    /// The first ring average K(T) of the raw world tensors T on `planes`, and per vertex what
+    /// the second average adds from how much T and K(T) [`disagree`](disagreement): −1
+    /// (twicing) to 1 (K(K(T)) or deeper), 0 for none.
+    fn first_average(&self, planes: &TangentPlanes) -> (Vec<Packed>, Vec<f32>) {
+        let n = self.vertex_count();
+        let raw = self.raw_world_tensors(planes.normals);
+        // Each pass computes its weights again (about 3 % of the time) rather than keeping
+        // them: that would cost 24 bytes per vertex for the whole estimate.
+        let mut tensors = vec![[0.0f32; 6]; n];
+        let mut second = vec![0.0f32; n];
+        tensors
+            .par_chunks_mut(PARALLEL_MIN)
+            .zip(second.par_chunks_mut(PARALLEL_MIN))
+            .enumerate()
+            .for_each(|(chunk, (out, second))| {
+                let start = chunk * PARALLEL_MIN;
+                for ((v, out), second) in (start..).zip(out).zip(second) {
+                    let mean = self.ring_mean(planes, &raw, v);
+                    let disagreement = disagreement(&unpack(&raw[v]), &mean);
+                    *out = pack(&mean);
+                    *second = share_between(disagreement, SCATTER, NOISE)
+                        - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
+                }
+            });
+        (tensors, second)
+    }
+
+    /// For the vertices that read as noise (`second[v] > 0`) where the ring resolves the
+    /// curvature ([`NOISE_RESOLVED`]), the average of `once` (the one-pass averages K(T))
+    /// iterated [`NOISE_AVERAGES`] − 2 more times, so that the last pass of
+    /// [`smoothed_curvature`](Self::smoothed_curvature) gives them K^NOISE_AVERAGES(T), and
+    /// per vertex the share of it that pass takes (0 to 1); `None` where no vertex takes any.
+    /// Each level is computed only as far from those vertices as the later levels read it, so
+    /// a few noisy vertices on a large mesh cost a few rings, not whole passes; entries outside
+    /// that reach are stale and never read.
+    fn noise_averages(
+        &self,
+        planes: &TangentPlanes,
+        once: &[Packed],
+        second: &[f32],
+    ) -> Option<NoiseAverages> {
+        let levels = NOISE_AVERAGES - 2;
+        if levels == 0 || !second.iter().any(|&share| share > 0.0) {
+            return None;
+        }
+        let share: Vec<f32> = par_map(self.vertex_count(), |v| {
+            if second[v] <= 0.0 {
+                return 0.0;
+            }
+            let ring = self.neighbors(v);
+            let p = self.positions[v];
+            let sum_sq: f64 = ring
+                .iter()
+                .map(|&j| self.positions[j as usize].distance_squared(p))
+                .sum();
+            let edge = (sum_sq / ring.len().max(1) as f64).sqrt() as f32;
+            let resolution = edge * sym_norm(&unpack(&once[v]));
+            1.0 - share_between(resolution, NOISE_RESOLVED, NOISE_UNRESOLVED)
+        });
+        if !share.iter().any(|&share| share > 0.0) {
+            return None;
+        }
+        // Ring distance to the nearest vertex that takes a share, up to `levels` (beyond:
+        // `levels + 1`).
+        let far = levels as u8 + 1;
+        let mut distance: Vec<u8> = share
+            .iter()
+            .map(|&share| if share > 0.0 { 0 } else { far })
+            .collect();
+        for _ in 0..levels {
+            distance = par_map(self.vertex_count(), |v| {
+                self.neighbors(v)
+                    .iter()
+                    .fold(distance[v], |d, &j| d.min(distance[j as usize].saturating_add(1)))
+            });
+        }
+        // Level k (k averages on top of `once`) is read at distance levels − k + 1 at most.
+        let mut current = once.to_vec();
+        let mut next = current.clone();
+        for level in 1..=levels {
+            let reach = (levels - level) as u8 + 1;
+            next.par_chunks_mut(PARALLEL_MIN)
+                .enumerate()
+                .for_each(|(chunk, out)| {
+                    let start = chunk * PARALLEL_MIN;
+                    for (v, out) in (start..).zip(out) {
+                        if distance[v] <= reach {
+                            *out = pack(&self.ring_mean(planes, &current, v));
+                        }
+                    }
+                });
+            std::mem::swap(&mut current, &mut next);
+        }
+        Some(NoiseAverages {
+            tensors: current,
+            share,
         })
     }
 
@@ -876,6 +992,13 @@ struct TangentPlanes<'a> {
     areas: &'a [f64],
 }
 
+/// The deeper averages of [`SurfaceMesh::noise_averages`]: per vertex, the tensor and the
+/// share of it the last pass takes.
+struct NoiseAverages {
+    tensors: Vec<Packed>,
+    share: Vec<f32>,
+}
+
 /// A vertex's tangent frame in f32.
 struct Frame {
     u: Vec3,
@@ -967,7 +1090,9 @@ fn sym_mul(m: &Sym, x: Vec3) -> Vec3 {
 /// `M = A − ½(G + Gᵀ)` with row k of G = `C_k n`, and `Q(x, y) = xᵀM y / Σ w`. Plain
 /// projection (dropping the bracket) would shrink every neighbour by O(θ²), a bias of
 /// 0.06–0.3 % on the regular accuracy meshes; with it the result matches the per-neighbour
-/// rotation to four digits.
+/// rotation to four digits. The face stage, where each receiver is known as it is summed,
+/// takes the rotation exactly instead (`batch.rs`): the truncation's O(θ⁴) bias is uniform
+/// on a sphere, so twicing, which cancels the ring averages' own, could not remove it there.
 #[derive(Default)]
 struct Transport {
     a: f32x8,
@@ -1037,5 +1162,69 @@ impl Transport {
         }
         let inverse = 1.0 / self.weight;
         scaled(&project(&self.corrected(n), n), inverse)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes::{Surface, Tessellation, tessellate};
+
+    /// [`SurfaceMesh::noise_averages`] computes each level only as far from the noisy vertices
+    /// as the later levels read it. Where the last pass reads it (the noisy vertices and their
+    /// rings), it must hold exactly what iterating the average over every vertex gives.
+    #[test]
+    fn noise_averages_within_their_reach_match_averaging_everywhere() {
+        let mut torus = tessellate(
+            Surface::Torus {
+                major: 1.0,
+                minor: 0.4,
+            },
+            64,
+            32,
+            Tessellation::Regular,
+            1,
+        );
+        // Noise on one patch only, so that most of the mesh lies beyond the reach.
+        let h = torus.mean_edge_length() as f32;
+        for (i, (p, n)) in torus.positions.iter_mut().zip(&torus.normals).enumerate() {
+            if p.x > 0.8 && p.y.abs() < 0.4 {
+                let pseudo_random = ((i as f32 * 12.9898).sin() * 43758.547).fract();
+                *p += *n * (0.2 * h * (pseudo_random - 0.5));
+            }
+        }
+        let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
+        let normals = mesh.refined_normals(&mesh.face_averaged_normals());
+        let planes = TangentPlanes {
+            normals: &normals,
+            areas: mesh.point_areas(),
+        };
+        let (once, second) = mesh.first_average(&planes);
+        let noisy = second.iter().filter(|&&share| share > 0.0).count();
+        assert!(
+            noisy > 0 && noisy < mesh.vertex_count() / 4,
+            "{noisy} noisy vertices of {}",
+            mesh.vertex_count()
+        );
+
+        let limited = mesh
+            .noise_averages(&planes, &once, &second)
+            .expect("noisy vertices");
+        let mut everywhere = once.clone();
+        for _ in 2..NOISE_AVERAGES {
+            everywhere = (0..mesh.vertex_count())
+                .map(|v| pack(&mesh.ring_mean(&planes, &everywhere, v)))
+                .collect();
+        }
+        let mut compared = 0;
+        for v in (0..mesh.vertex_count()).filter(|&v| limited.share[v] > 0.0) {
+            for j in std::iter::once(v).chain(mesh.neighbors(v).iter().map(|&j| j as usize)) {
+                assert_eq!(limited.tensors[j], everywhere[j], "vertex {j}");
+                compared += 1;
+            }
+        }
+        assert!(compared > noisy / 2, "{compared} compared");
+        // Beyond the reach the levels were not computed: the limit did skip work.
+        assert!((0..mesh.vertex_count()).any(|v| limited.tensors[v] != everywhere[v]));
     }
 }

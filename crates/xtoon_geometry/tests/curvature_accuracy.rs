@@ -87,8 +87,8 @@ fn slivers_within_1_percent() {
 }
 
 #[test]
-fn normal_noise_of_8_percent_of_an_edge_within_40_percent() {
-    check(Tessellation::Regular, 96, 0.08, 0.40);
+fn normal_noise_of_8_percent_of_an_edge_within_20_percent() {
+    check(Tessellation::Regular, 96, 0.08, 0.20);
 }
 
 #[test]

@@ -207,9 +207,10 @@ fn tolerance(name: &str) -> f64 {
         "graded-torus-8x" => 0.0003,
         "graded-torus-8x-jittered" => 0.007,
         "torus-1e-6" | "torus-1e6" => 0.0034,
-        "torus-noise-4pc" => 0.11,
-        "torus-noise-8pc" => 0.22,
-        "torus-noise-16pc" => 0.40,
+        // Below 1.2 × libigl's quadric fit (13.1 / 16.7 / 26.3 %) too.
+        "torus-noise-4pc" => 0.065,
+        "torus-noise-8pc" => 0.09,
+        "torus-noise-16pc" => 0.17,
         "jittered-torus-524k" | "jittered-torus-2m" => 0.0025,
         _ => unreachable!("{name}"),
     }
