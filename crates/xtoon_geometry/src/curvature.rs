@@ -26,6 +26,7 @@
 //! Sign convention for all: convex is positive with outward normals; a sphere of radius r
 //! gives k1 = k2 = H = 1/r and K = 1/r².
 
+use std::borrow::Cow;
 use std::f64::consts::PI;
 use std::str::FromStr;
 
@@ -163,6 +164,21 @@ const NOISE: f32 = 0.05;
 /// features a few rings wide on real scans.
 const NOISE_AVERAGES: usize = 5;
 
+/// How much of a tilt of `ratio` ([`SurfaceMesh::normal_tilt`]) a normal takes.
+#[inline(always)]
+fn tilt_share(ratio: f32) -> f32 {
+    share_between(ratio, TILT_KEEP, TILT_FULL)
+}
+
+/// Where [`SurfaceMesh::rounding_share`]'s ratio of f32 rounding to shape is below this,
+/// a refined normal stays as the tilt fit leaves it ...
+const ROUNDING_NONE: f32 = 0.05;
+/// ... and from this on it takes its ring's linear fit in full. Measured on the jittered
+/// tori: at 524k vertices (median 0.032) the fit's O(h²) bias outweighs the rounding it
+/// removes (H 0.049 → 0.054 %), at 2M (median 0.26) it is the other way round (0.058 →
+/// 0.040 %).
+const ROUNDING_FULL: f32 = 0.15;
+
 /// Where a noisy vertex's ring resolves the curvature, h·|K(T)| (the ring's RMS edge length
 /// times the Frobenius norm of the averaged tensor) below this (an edge spans under about
 /// 14° of a sphere's arc), its disagreement is noise and it takes the deeper average in
@@ -292,7 +308,7 @@ impl SurfaceMesh {
         let n = self.vertex_count();
         // The face-averaged normals are only the refinement's input: unless cached, they
         // are freed before the tensors are allocated (12 bytes per vertex off the peak).
-        let normals = self.refined_normals(&self.face_averaged_normals());
+        let normals = self.refined_normals(self.face_averaged_normals());
         let planes = TangentPlanes {
             normals: &normals,
             areas: self.point_areas(),
@@ -413,9 +429,9 @@ impl SurfaceMesh {
             .collect();
         for _ in 0..levels {
             distance = par_map(self.vertex_count(), |v| {
-                self.neighbors(v)
-                    .iter()
-                    .fold(distance[v], |d, &j| d.min(distance[j as usize].saturating_add(1)))
+                self.neighbors(v).iter().fold(distance[v], |d, &j| {
+                    d.min(distance[j as usize].saturating_add(1))
+                })
             });
         }
         // Level k (k averages on top of `once`) is read at distance levels − k + 1 at most.
@@ -453,30 +469,160 @@ impl SurfaceMesh {
     /// Each vertex therefore re-levels its tangent plane against its 1-ring
     /// ([`normal_tilt`](Self::normal_tilt)): with the curvature tensor S known to first
     /// order, a neighbour at offset d (tangent part t) lies at height
-    /// `d·n = −½ tᵀS t − δ·t + O(h³)` if the true normal is `n + δ`; the least-squares δ over
-    /// the ring is second-order accurate. The default's error on that torus goes from 0.58 %
-    /// on face-averaged normals to 0.19 % (0.17 % with the twicing rule of
-    /// [`smoothed_curvature`](Self::smoothed_curvature)).
+    /// `d·n = −½ tᵀS t − δ·t + O(h³)` if the true normal is `n + δ`. S comes from the
+    /// normals' own differences, so it carries their error into δ through the ring's
+    /// asymmetry; a second fit on the first's output shrinks that error once more. One fit
+    /// took the 524,288-vertex jittered torus from 0.58 % (face-averaged normals) to 0.17 %,
+    /// two to 0.050 %; libigl's 5-ring quadric fit is at 0.11 %.
     ///
-    /// The tilt is applied only where it is large against `h × |S|` ([`TILT_KEEP`],
-    /// [`TILT_FULL`]): on regular, sliver and graded meshes the face-averaged normals are
+    /// The tilt is applied only where the tessellation is irregular: where the largest
+    /// `|δ| / (h·|S|)` of the first fit in the vertex's ring is large ([`TILT_KEEP`],
+    /// [`TILT_FULL`]). On regular, sliver and graded meshes the face-averaged normals are
     /// already second order (the tilt there is O(h²): its ratio falls with h) and the 1-ring
-    /// fit's own error would only add to them (0.023 → 0.037 % on the regular torus); on
+    /// fit's own error would only add to them (0.019 → 0.037 % on the regular torus); on
     /// jittered ones the ratio stays near 0.02 at every resolution.
-    fn refined_normals(&self, normals: &[Vec3]) -> Vec<Vec3> {
-        par_map(self.vertex_count(), |v| {
+    ///
+    /// On very fine meshes the input's f32 rounding, not the shape, limits the fit; there the
+    /// normals take their ring's linear fit ([`rounding_share`](Self::rounding_share)), which
+    /// took the 2M-vertex jittered torus from 0.058 to 0.041 % (libigl: 0.037 %).
+    fn refined_normals(&self, face_averaged: Cow<'_, [Vec3]>) -> Vec<Vec3> {
+        let n = self.vertex_count();
+        let tilt_at = |normals: &[Vec3], v: usize| {
             let normal = normals[v];
             if normal == Vec3::ZERO {
-                return normal;
+                return Tilt::default();
             }
-            let frame = Frame::new(normal);
-            let (tilt, ratio) = self.normal_tilt(v, &frame, normals);
-            let share = share_between(ratio, TILT_KEEP, TILT_FULL);
+            self.normal_tilt(v, &Frame::new(normal), normals)
+        };
+        let tilted = |normal: Vec3, tilt: Vec3, share: f32| {
             if share == 0.0 {
                 return normal;
             }
             (normal + tilt * share).try_normalize().unwrap_or(normal)
-        })
+        };
+        // The second pass reads only each vertex's own face-averaged normal, so it refines
+        // them in place: three arrays of normals would be 12 bytes per vertex more at the
+        // peak.
+        let mut normals = face_averaged.into_owned();
+        let mut once = vec![Vec3::ZERO; n];
+        let mut ratios = vec![0.0f32; n];
+        once.par_chunks_mut(PARALLEL_MIN)
+            .zip(ratios.par_chunks_mut(PARALLEL_MIN))
+            .enumerate()
+            .for_each(|(chunk, (out, ratios))| {
+                let start = chunk * PARALLEL_MIN;
+                for ((v, out), ratio) in (start..).zip(out).zip(ratios) {
+                    let first = tilt_at(&normals, v);
+                    *out = tilted(normals[v], first.tilt, 1.0);
+                    *ratio = first.ratio;
+                }
+            });
+        // The first pass's S came from face-averaged normals, whose first-order error it
+        // passes on to δ through the ring's asymmetry; fitted again on its output, that error
+        // shrinks by the same factor once more (measured: 524,288-vertex jittered torus,
+        // normals 8.3e-5 → 1.4e-5 rad RMS, H 0.166 → 0.050 %). The first pass tilts every
+        // normal, and the second decides how much of the result to take against the
+        // face-averaged normal. Whether a tessellation is irregular is a property of the
+        // region, not of one vertex: a jittered vertex whose face-averaged normal happens to
+        // be nearly right has a small tilt of its own, so the share follows the largest
+        // ratio in the ring.
+        let mut rounding = vec![0.0f32; n];
+        normals
+            .par_chunks_mut(PARALLEL_MIN)
+            .zip(rounding.par_chunks_mut(PARALLEL_MIN))
+            .enumerate()
+            .for_each(|(chunk, (normals, rounding))| {
+                let start = chunk * PARALLEL_MIN;
+                for ((v, normal), rounding) in (start..).zip(normals).zip(rounding) {
+                    let ring_ratio = self
+                        .neighbors(v)
+                        .iter()
+                        .fold(ratios[v], |max, &j| max.max(ratios[j as usize]));
+                    let share = tilt_share(ring_ratio);
+                    if share > 0.0 {
+                        let again = tilt_at(&once, v);
+                        let refined = tilted(once[v], again.tilt, 1.0);
+                        *normal = tilted(*normal, refined - *normal, share);
+                        *rounding = share * self.rounding_share(v, &again);
+                    }
+                }
+            });
+        drop(ratios);
+        if !rounding.iter().any(|&share| share > 0.0) {
+            return normals;
+        }
+        // `once` is free again: it takes the ring fits.
+        once.par_chunks_mut(PARALLEL_MIN)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                let start = chunk * PARALLEL_MIN;
+                for (v, out) in (start..).zip(out) {
+                    *out = normals[v];
+                    if rounding[v] > 0.0 {
+                        let fitted = self.ring_intercept(v, &normals);
+                        *out = tilted(normals[v], fitted - normals[v], rounding[v]);
+                    }
+                }
+            });
+        once
+    }
+
+    /// How much of its ring's linear fit ([`ring_intercept`](Self::ring_intercept)) vertex
+    /// `v`'s normal takes: 1 where the input's f32 rounding, not the shape, limits the tilt
+    /// fit, 0 where the shape does. The tilt fit's error from rounding grows as ε/h, ε being
+    /// half an f32 ulp of the input coordinates, while the bias that averaging normals over
+    /// the ring adds falls as h²|S|²; their ratio `ε / (h³ |S|²)` grows eightfold each time
+    /// the mesh is refined twofold. Measured on the jittered tori: medians 5e-4 at 32k
+    /// vertices, 0.032 at 524k, 0.26 at 2M.
+    #[inline(always)]
+    fn rounding_share(&self, v: usize, tilt: &Tilt) -> f32 {
+        let original = self.positions[v] * self.scale + self.center;
+        let rounding = original.abs().max_element() * f64::from(f32::EPSILON) * 0.5 / self.scale;
+        let shape = f64::from(tilt.edge).powi(3) * f64::from(tilt.curvature).powi(2);
+        let ratio = rounding / shape.max(f64::MIN_POSITIVE);
+        share_between(ratio as f32, ROUNDING_NONE, ROUNDING_FULL)
+    }
+
+    /// The normal at `v` of a linear fit `n(t) ≈ n₀ + G t` to the unit `normals` of its
+    /// 1-ring and itself over their tangent offsets t (uniform weights): n₀, not normalised.
+    /// Unlike a plain ring mean it has no first-order bias on an asymmetric ring, and it
+    /// averages the neighbours' independent rounding errors.
+    fn ring_intercept(&self, v: usize, normals: &[Vec3]) -> Vec3 {
+        let frame = Frame::new(normals[v]);
+        let p = self.positions[v];
+        let ring = self.neighbors(v);
+        let offset = |j: u32| {
+            let d = (self.positions[j as usize] - p).as_vec3();
+            (f64::from(d.dot(frame.u)), f64::from(d.dot(frame.w)))
+        };
+        // The normal equations [Σ1 Σu Σw; Σu Σuu Σuw; Σw Σuw Σww], the vertex counting once
+        // at t = 0; only the first column of their inverse is needed.
+        let (mut count, mut su, mut sw) = (1.0f64, 0.0f64, 0.0f64);
+        let (mut suu, mut suw, mut sww) = (0.0f64, 0.0f64, 0.0f64);
+        for &j in ring {
+            let (u, w) = offset(j);
+            count += 1.0;
+            su += u;
+            sw += w;
+            suu += u * u;
+            suw += u * w;
+            sww += w * w;
+        }
+        let c0 = suu * sww - suw * suw;
+        let c1 = sw * suw - su * sww;
+        let c2 = su * suw - suu * sw;
+        let det = count * c0 + su * c1 + sw * c2;
+        // A ring along one line leaves the fit undetermined.
+        if det <= 1e-9 * count * c0.abs().max(f64::MIN_POSITIVE) || c0 <= 0.0 {
+            return normals[v];
+        }
+        let (c0, c1, c2) = (c0 / det, c1 / det, c2 / det);
+        let mut intercept = normals[v] * c0 as f32;
+        for &j in ring {
+            let (u, w) = offset(j);
+            intercept += normals[j as usize] * (c0 + c1 * u + c2 * w) as f32;
+        }
+        intercept
     }
 
     /// The tangent vector δ that levels `v`'s plane (`frame`, on the face-averaged
@@ -493,7 +639,7 @@ impl SurfaceMesh {
     /// face-major pass more: measured on the 524,288-vertex jittered torus, 118 ms for this
     /// fit against 85 + 100 ms.)
     #[inline(always)]
-    fn normal_tilt(&self, v: usize, frame: &Frame, normals: &[Vec3]) -> (Vec3, f32) {
+    fn normal_tilt(&self, v: usize, frame: &Frame, normals: &[Vec3]) -> Tilt {
         // In f32: offsets are differenced in f64 first, and heights of O(κh²) keep a relative
         // precision of about 1e-6 there, far below what the tilt changes.
         let p = self.positions[v];
@@ -535,7 +681,7 @@ impl SurfaceMesh {
         // The weighted moments are at most the neighbour count; a ring along one line leaves
         // the tilt across it undetermined.
         if det <= 1e-4 * (uu + ww) * (uu + ww) {
-            return (Vec3::ZERO, 0.0);
+            return Tilt::default();
         }
         // S = [a b; b c] minimising Σ w |S t − g|²: the normal equations
         // [uu uw 0; uw uu+ww uw; 0 uw ww] (a, b, c) = (ugu, wgu + ugw, wgw), by Cramer's rule
@@ -554,7 +700,12 @@ impl SurfaceMesh {
         let tilt =
             frame.u * ((b1 * ww - b2 * uw) * inverse) + frame.w * ((uu * b2 - uw * b1) * inverse);
         let curvature = (a * a + 2.0 * b * b + c * c).sqrt();
-        (tilt, tilt.length() / (edge * curvature + f32::MIN_POSITIVE))
+        Tilt {
+            tilt,
+            ratio: tilt.length() / (edge * curvature + f32::MIN_POSITIVE),
+            edge,
+            curvature,
+        }
     }
 
     /// Per-vertex Rusinkiewicz tensors as world tensors tangent to each of `normals`: the
@@ -992,6 +1143,17 @@ struct TangentPlanes<'a> {
     areas: &'a [f64],
 }
 
+/// What [`SurfaceMesh::normal_tilt`] finds at a vertex: the tangent correction δ of its
+/// normal, `|δ| / (h·|S|)`, the ring's RMS edge length h and the fitted curvature |S|
+/// (Frobenius norm). All zero where the ring does not span the plane.
+#[derive(Debug, Clone, Copy, Default)]
+struct Tilt {
+    tilt: Vec3,
+    ratio: f32,
+    edge: f32,
+    curvature: f32,
+}
+
 /// The deeper averages of [`SurfaceMesh::noise_averages`]: per vertex, the tensor and the
 /// share of it the last pass takes.
 struct NoiseAverages {
@@ -1194,7 +1356,7 @@ mod tests {
             }
         }
         let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
-        let normals = mesh.refined_normals(&mesh.face_averaged_normals());
+        let normals = mesh.refined_normals(mesh.face_averaged_normals());
         let planes = TangentPlanes {
             normals: &normals,
             areas: mesh.point_areas(),

@@ -205,13 +205,15 @@ fn tolerance(name: &str) -> f64 {
         "uv-sphere-64x32" => 0.000001,
         "uv-sphere-256x128" => 0.00002,
         "graded-torus-8x" => 0.0003,
-        "graded-torus-8x-jittered" => 0.007,
-        "torus-1e-6" | "torus-1e6" => 0.0034,
+        "graded-torus-8x-jittered" => 0.004,
+        "torus-1e-6" | "torus-1e6" => 0.0025,
         // Below 1.2 × libigl's quadric fit (13.1 / 16.7 / 26.3 %) too.
         "torus-noise-4pc" => 0.065,
         "torus-noise-8pc" => 0.09,
         "torus-noise-16pc" => 0.17,
-        "jittered-torus-524k" | "jittered-torus-2m" => 0.0025,
+        "jittered-torus-524k" => 0.0007,
+        // 1.2 × libigl's quadric fit (0.0366 %): the default is at 0.0406 %.
+        "jittered-torus-2m" => 0.00044,
         _ => unreachable!("{name}"),
     }
 }

@@ -382,14 +382,17 @@ impl SurfaceMesh {
             let g = sym_mul(&tensor, receiver);
             let m = n;
             let k = one / (one + receiver.dot(m)).max(least);
-            let s = k * k * g.dot(receiver);
+            // k m gᵀ + k g mᵀ − k² (n·g) m mᵀ = a gᵀ + g aᵀ − m bᵀ with a = k m and
+            // b = k² (n·g) m, each term of the symmetric sum halved on the diagonal.
+            let a = m * k;
+            let b = a * (k * g.dot(receiver));
             let weighted = f32x8::transpose([
-                (tensor[0] - k * (two * m.x * g.x) + s * m.x * m.x) * *area,
-                (tensor[1] - k * (m.x * g.y + g.x * m.y) + s * m.x * m.y) * *area,
-                (tensor[2] - k * (m.x * g.z + g.x * m.z) + s * m.x * m.z) * *area,
-                (tensor[3] - k * (two * m.y * g.y) + s * m.y * m.y) * *area,
-                (tensor[4] - k * (m.y * g.z + g.y * m.z) + s * m.y * m.z) * *area,
-                (tensor[5] - k * (two * m.z * g.z) + s * m.z * m.z) * *area,
+                (tensor[0] - (two * a.x * g.x - m.x * b.x)) * *area,
+                (tensor[1] - (a.x * g.y + g.x * a.y - m.x * b.y)) * *area,
+                (tensor[2] - (a.x * g.z + g.x * a.z - m.x * b.z)) * *area,
+                (tensor[3] - (two * a.y * g.y - m.y * b.y)) * *area,
+                (tensor[4] - (a.y * g.z + g.y * a.z - m.y * b.z)) * *area,
+                (tensor[5] - (two * a.z * g.z - m.z * b.z)) * *area,
                 zero,
                 zero,
             ]);
