@@ -170,6 +170,14 @@ fn tilt_share(ratio: f32) -> f32 {
     share_between(ratio, TILT_KEEP, TILT_FULL)
 }
 
+/// Where [`SurfaceMesh::rounding_second_share`]'s ratio of the raw fits' f32 rounding noise
+/// to the average's bias is below this, twicing stays ...
+const TWICE_ROUNDING_NONE: f32 = 1.5;
+/// ... and from this on the vertex takes K(K(T)) in full. Measured medians: regular and
+/// jittered meshes 0.01–0.22 (tori, ellipsoids, spheres, cylinders), the 6:1 sliver torus
+/// 0.74 (90 % below 1.15), sliver ellipsoid 2.9, sphere 3.4, cylinder 10.6.
+const TWICE_ROUNDING_FULL: f32 = 6.0;
+
 /// Where [`SurfaceMesh::rounding_share`]'s ratio of f32 rounding to shape is below this,
 /// a refined normal stays as the tilt fit leaves it ...
 const ROUNDING_NONE: f32 = 0.05;
@@ -324,7 +332,11 @@ impl SurfaceMesh {
                 return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
             }
             let [mut kuu, mut kuw, mut kww] = frame.tangent(&unpack(&tensors[v]));
-            let share = second[v];
+            let mut share = second[v];
+            if share < 0.0 {
+                let level = (kuu * kuu + 2.0 * kuw * kuw + kww * kww).sqrt();
+                share = share.max(self.rounding_second_share(v, level));
+            }
             if share != 0.0 {
                 let deep_share = match &deep {
                     Some(deep) if share > 0.0 => deep.share[v],
@@ -565,6 +577,32 @@ impl SurfaceMesh {
                 }
             });
         once
+    }
+
+    /// The least share of the second average (−1: twicing, up to 1: K(K(T))) that vertex `v`
+    /// takes for the f32 rounding of the input, `level` being |K(T)| (Frobenius norm). The
+    /// rounding ε (half an ulp) perturbs the normal differences across the ring's shortest
+    /// edge by about ε/h_min, a raw tensor by ε/h_min², relatively ε/(h_min² |K|); one
+    /// average's relative bias is about (h |K|)², h the ring's RMS edge. Where the first
+    /// outweighs the second ([`TWICE_ROUNDING_NONE`], [`TWICE_ROUNDING_FULL`]), twicing would
+    /// keep noise that more averaging removes: on the 6:1 sliver cylinder (ratio median 10.6)
+    /// the error was 0.036 % with twicing, 0.015 % with this (libigl 0.016 %).
+    #[inline(always)]
+    fn rounding_second_share(&self, v: usize, level: f32) -> f32 {
+        let p = self.positions[v];
+        let ring = self.neighbors(v);
+        let (mut min_sq, mut sum_sq) = (f64::MAX, 0.0f64);
+        for &j in ring {
+            let d2 = self.positions[j as usize].distance_squared(p);
+            min_sq = min_sq.min(d2);
+            sum_sq += d2;
+        }
+        let mean_sq = sum_sq / ring.len().max(1) as f64;
+        let original = p * self.scale + self.center;
+        let rounding = original.abs().max_element() * f64::from(f32::EPSILON) * 0.5 / self.scale;
+        let shape = min_sq * mean_sq * f64::from(level).powi(3);
+        let ratio = (rounding / shape.max(f64::MIN_POSITIVE)) as f32;
+        -1.0 + 2.0 * share_between(ratio, TWICE_ROUNDING_NONE, TWICE_ROUNDING_FULL)
     }
 
     /// How much of its ring's linear fit ([`ring_intercept`](Self::ring_intercept)) vertex

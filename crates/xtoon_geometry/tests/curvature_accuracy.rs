@@ -86,6 +86,27 @@ fn slivers_within_1_percent() {
     check(Tessellation::Slivers, 256, 0.0, 0.01);
 }
 
+/// The 6:1 slivers against the best peer in `tools/peers/accuracy.py`'s run (docs/
+/// curvature_results.md): the sliver cylinder's error is the input's f32 rounding, which
+/// libigl's 5-ring quadric fit averages out (0.0155 %); 1.2 × that is its tolerance. The
+/// others' best peer is the raw fits (sphere 0.030 %, torus 0.033 %, ellipsoid 0.225 %).
+#[test]
+fn slivers_at_most_1_2_times_the_best_peer() {
+    let tolerances = [0.00036, 0.000186, 0.00039, 0.0027];
+    let mut failures = Vec::new();
+    for (surface, tolerance) in SURFACES.into_iter().zip(tolerances) {
+        let mesh = tessellate(surface, 256, 128, Tessellation::Slivers, 11);
+        let error = mean_error(&mesh, CurvatureMethod::default());
+        println!("{} slivers: {:.4} %", surface.name(), 100.0 * error);
+        // NaN fails too.
+        let within = error <= tolerance;
+        if !within {
+            failures.push(format!("{}: {error:.6} > {tolerance}", surface.name()));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
 #[test]
 fn normal_noise_of_8_percent_of_an_edge_within_20_percent() {
     check(Tessellation::Regular, 96, 0.08, 0.20);

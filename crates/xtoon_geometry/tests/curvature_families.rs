@@ -211,8 +211,8 @@ fn tolerance(name: &str) -> f64 {
         "torus-noise-4pc" => 0.065,
         "torus-noise-8pc" => 0.09,
         "torus-noise-16pc" => 0.17,
-        "jittered-torus-524k" => 0.0007,
-        // 1.2 × libigl's quadric fit (0.0366 %): the default is at 0.0406 %.
+        "jittered-torus-524k" => 0.0006,
+        // 1.2 × libigl's quadric fit (0.0366 %): the default is at 0.0267 %.
         "jittered-torus-2m" => 0.00044,
         _ => unreachable!("{name}"),
     }
