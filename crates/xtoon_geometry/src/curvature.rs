@@ -629,36 +629,40 @@ impl SurfaceMesh {
         let frame = Frame::new(normals[v]);
         let p = self.positions[v];
         let ring = self.neighbors(v);
-        let offset = |j: u32| {
-            let d = (self.positions[j as usize] - p).as_vec3();
-            (f64::from(d.dot(frame.u)), f64::from(d.dot(frame.w)))
-        };
+        // Offsets once, on the stack for rings of up to 32 (longer rings keep the normal).
+        let mut offsets = [(0.0f32, 0.0f32); 32];
+        if ring.len() > offsets.len() {
+            return normals[v];
+        }
         // The normal equations [Σ1 Σu Σw; Σu Σuu Σuw; Σw Σuw Σww], the vertex counting once
-        // at t = 0; only the first column of their inverse is needed.
-        let (mut count, mut su, mut sw) = (1.0f64, 0.0f64, 0.0f64);
-        let (mut suu, mut suw, mut sww) = (0.0f64, 0.0f64, 0.0f64);
-        for &j in ring {
-            let (u, w) = offset(j);
-            count += 1.0;
+        // at t = 0; only the first column of their inverse is needed. Offsets are differenced
+        // in f64 and summed in f32: the sums have no cancellation.
+        let (mut su, mut sw, mut suu, mut suw, mut sww) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
+        for (slot, &j) in offsets.iter_mut().zip(ring) {
+            let d = (self.positions[j as usize] - p).as_vec3();
+            let (u, w) = (d.dot(frame.u), d.dot(frame.w));
+            *slot = (u, w);
             su += u;
             sw += w;
             suu += u * u;
             suw += u * w;
             sww += w * w;
         }
+        let count = f64::from(ring.len() as u32 + 1);
+        let (su, sw) = (f64::from(su), f64::from(sw));
+        let (suu, suw, sww) = (f64::from(suu), f64::from(suw), f64::from(sww));
         let c0 = suu * sww - suw * suw;
         let c1 = sw * suw - su * sww;
         let c2 = su * suw - suu * sw;
         let det = count * c0 + su * c1 + sw * c2;
         // A ring along one line leaves the fit undetermined.
-        if det <= 1e-9 * count * c0.abs().max(f64::MIN_POSITIVE) || c0 <= 0.0 {
+        if c0 <= 0.0 || det <= 1e-9 * count * c0 {
             return normals[v];
         }
-        let (c0, c1, c2) = (c0 / det, c1 / det, c2 / det);
-        let mut intercept = normals[v] * c0 as f32;
-        for &j in ring {
-            let (u, w) = offset(j);
-            intercept += normals[j as usize] * (c0 + c1 * u + c2 * w) as f32;
+        let (c0, c1, c2) = ((c0 / det) as f32, (c1 / det) as f32, (c2 / det) as f32);
+        let mut intercept = normals[v] * c0;
+        for (&(u, w), &j) in offsets.iter().zip(ring) {
+            intercept += normals[j as usize] * (c0 + c1 * u + c2 * w);
         }
         intercept
     }
