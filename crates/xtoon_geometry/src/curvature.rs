@@ -314,8 +314,8 @@ impl SurfaceMesh {
     /// [`TWICING_NONE`], [`SCATTER`], [`NOISE`]).
     fn smoothed_curvature(&self, directions: bool) -> Curvature {
         let n = self.vertex_count();
-        // The face-averaged normals are only the refinement's input: unless cached, they
-        // are freed before the tensors are allocated (12 bytes per vertex off the peak).
+        // The face-averaged normals are only the refinement's input, which refines them in
+        // place (a copy where they are cached): no second array of normals is held.
         let normals = self.refined_normals(self.face_averaged_normals());
         let planes = TangentPlanes {
             normals: &normals,
@@ -333,6 +333,8 @@ impl SurfaceMesh {
             }
             let [mut kuu, mut kuw, mut kww] = frame.tangent(&unpack(&tensors[v]));
             let mut share = second[v];
+            // Where the input's f32 rounding, not the average's bias, dominates the raw fits,
+            // twicing gives way to more averaging.
             if share < 0.0 {
                 let level = (kuu * kuu + 2.0 * kuw * kuw + kww * kww).sqrt();
                 share = share.max(self.rounding_second_share(v, level));
