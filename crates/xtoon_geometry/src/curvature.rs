@@ -34,7 +34,9 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::mesh::{PARALLEL_MIN, SurfaceMesh, VERTEX_CHUNK, par_map};
+use super::mesh::{
+    PARALLEL_MIN, SurfaceMesh, VERTEX_CHUNK, par_for_each_mut, par_for_each_pair_mut, par_map,
+};
 
 mod batch;
 use batch::BATCH;
@@ -382,20 +384,13 @@ impl SurfaceMesh {
         // them: that would cost 24 bytes per vertex for the whole estimate.
         let mut tensors = vec![[0.0f32; 6]; n];
         let mut second = vec![0.0f32; n];
-        tensors
-            .par_chunks_mut(PARALLEL_MIN)
-            .zip(second.par_chunks_mut(PARALLEL_MIN))
-            .enumerate()
-            .for_each(|(chunk, (out, second))| {
-                let start = chunk * PARALLEL_MIN;
-                for ((v, out), second) in (start..).zip(out).zip(second) {
-                    let mean = self.ring_mean(planes, &raw, v);
-                    let disagreement = disagreement(&unpack(&raw[v]), &mean);
-                    *out = pack(&mean);
-                    *second = share_between(disagreement, SCATTER, NOISE)
-                        - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
-                }
-            });
+        par_for_each_pair_mut(&mut tensors, &mut second, |v, out, second| {
+            let mean = self.ring_mean(planes, &raw, v);
+            let disagreement = disagreement(&unpack(&raw[v]), &mean);
+            *out = pack(&mean);
+            *second = share_between(disagreement, SCATTER, NOISE)
+                - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
+        });
         (tensors, second)
     }
 
@@ -453,16 +448,11 @@ impl SurfaceMesh {
         let mut next = current.clone();
         for level in 1..=levels {
             let reach = (levels - level) as u8 + 1;
-            next.par_chunks_mut(PARALLEL_MIN)
-                .enumerate()
-                .for_each(|(chunk, out)| {
-                    let start = chunk * PARALLEL_MIN;
-                    for (v, out) in (start..).zip(out) {
-                        if distance[v] <= reach {
-                            *out = pack(&self.ring_mean(planes, &current, v));
-                        }
-                    }
-                });
+            par_for_each_mut(&mut next, |v, out| {
+                if distance[v] <= reach {
+                    *out = pack(&self.ring_mean(planes, &current, v));
+                }
+            });
             std::mem::swap(&mut current, &mut next);
         }
         Some(NoiseAverages {
@@ -520,17 +510,11 @@ impl SurfaceMesh {
         let mut normals = face_averaged.into_owned();
         let mut once = vec![Vec3::ZERO; n];
         let mut ratios = vec![0.0f32; n];
-        once.par_chunks_mut(PARALLEL_MIN)
-            .zip(ratios.par_chunks_mut(PARALLEL_MIN))
-            .enumerate()
-            .for_each(|(chunk, (out, ratios))| {
-                let start = chunk * PARALLEL_MIN;
-                for ((v, out), ratio) in (start..).zip(out).zip(ratios) {
-                    let first = tilt_at(&normals, v);
-                    *out = tilted(normals[v], first.tilt, 1.0);
-                    *ratio = first.ratio;
-                }
-            });
+        par_for_each_pair_mut(&mut once, &mut ratios, |v, out, ratio| {
+            let first = tilt_at(&normals, v);
+            *out = tilted(normals[v], first.tilt, 1.0);
+            *ratio = first.ratio;
+        });
         // The first pass's S came from face-averaged normals, whose first-order error it
         // passes on to δ through the ring's asymmetry; fitted again on its output, that error
         // shrinks by the same factor once more (measured: 524,288-vertex jittered torus,
@@ -541,43 +525,31 @@ impl SurfaceMesh {
         // be nearly right has a small tilt of its own, so the share follows the largest
         // ratio in the ring.
         let mut rounding = vec![0.0f32; n];
-        normals
-            .par_chunks_mut(PARALLEL_MIN)
-            .zip(rounding.par_chunks_mut(PARALLEL_MIN))
-            .enumerate()
-            .for_each(|(chunk, (normals, rounding))| {
-                let start = chunk * PARALLEL_MIN;
-                for ((v, normal), rounding) in (start..).zip(normals).zip(rounding) {
-                    let ring_ratio = self
-                        .neighbors(v)
-                        .iter()
-                        .fold(ratios[v], |max, &j| max.max(ratios[j as usize]));
-                    let share = tilt_share(ring_ratio);
-                    if share > 0.0 {
-                        let again = tilt_at(&once, v);
-                        let refined = tilted(once[v], again.tilt, 1.0);
-                        *normal = tilted(*normal, refined - *normal, share);
-                        *rounding = share * self.rounding_share(v, &again);
-                    }
-                }
-            });
+        par_for_each_pair_mut(&mut normals, &mut rounding, |v, normal, rounding| {
+            let ring_ratio = self
+                .neighbors(v)
+                .iter()
+                .fold(ratios[v], |max, &j| max.max(ratios[j as usize]));
+            let share = tilt_share(ring_ratio);
+            if share > 0.0 {
+                let again = tilt_at(&once, v);
+                let refined = tilted(once[v], again.tilt, 1.0);
+                *normal = tilted(*normal, refined - *normal, share);
+                *rounding = share * self.rounding_share(v, &again);
+            }
+        });
         drop(ratios);
         if !rounding.iter().any(|&share| share > 0.0) {
             return normals;
         }
         // `once` is free again: it takes the ring fits.
-        once.par_chunks_mut(PARALLEL_MIN)
-            .enumerate()
-            .for_each(|(chunk, out)| {
-                let start = chunk * PARALLEL_MIN;
-                for (v, out) in (start..).zip(out) {
-                    *out = normals[v];
-                    if rounding[v] > 0.0 {
-                        let fitted = self.ring_intercept(v, &normals);
-                        *out = tilted(normals[v], fitted - normals[v], rounding[v]);
-                    }
-                }
-            });
+        par_for_each_mut(&mut once, |v, out| {
+            *out = normals[v];
+            if rounding[v] > 0.0 {
+                let fitted = self.ring_intercept(v, &normals);
+                *out = tilted(normals[v], fitted - normals[v], rounding[v]);
+            }
+        });
         once
     }
 
