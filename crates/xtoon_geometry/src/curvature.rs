@@ -416,13 +416,7 @@ impl SurfaceMesh {
             if second[v] <= 0.0 {
                 return 0.0;
             }
-            let ring = self.neighbors(v);
-            let p = self.positions[v];
-            let sum_sq: f64 = ring
-                .iter()
-                .map(|&j| self.positions[j as usize].distance_squared(p))
-                .sum();
-            let edge = (sum_sq / ring.len().max(1) as f64).sqrt() as f32;
+            let edge = self.ring_edges_squared(v).mean.sqrt() as f32;
             let resolution = edge * sym_norm(&unpack(&once[v]));
             1.0 - share_between(resolution, NOISE_RESOLVED, NOISE_UNRESOLVED)
         });
@@ -563,20 +557,36 @@ impl SurfaceMesh {
     /// the error was 0.036 % with twicing, 0.015 % with this (libigl 0.016 %).
     #[inline(always)]
     fn rounding_second_share(&self, v: usize, level: f32) -> f32 {
+        let edges = self.ring_edges_squared(v);
+        let shape = edges.min * edges.mean * f64::from(level).powi(3);
+        let ratio = (self.input_rounding(v) / shape.max(f64::MIN_POSITIVE)) as f32;
+        -1.0 + 2.0 * share_between(ratio, TWICE_ROUNDING_NONE, TWICE_ROUNDING_FULL)
+    }
+
+    /// Half an f32 ulp of vertex `v`'s input coordinates, in normalised units: how far the
+    /// input's rounding may have moved it.
+    #[inline(always)]
+    fn input_rounding(&self, v: usize) -> f64 {
+        let original = self.positions[v] * self.scale + self.center;
+        original.abs().max_element() * f64::from(f32::EPSILON) * 0.5 / self.scale
+    }
+
+    /// The shortest and the mean squared edge length of `v`'s 1-ring (`f64::MAX` and 0 for
+    /// an isolated vertex).
+    #[inline(always)]
+    fn ring_edges_squared(&self, v: usize) -> RingEdges {
         let p = self.positions[v];
         let ring = self.neighbors(v);
-        let (mut min_sq, mut sum_sq) = (f64::MAX, 0.0f64);
+        let (mut min, mut sum) = (f64::MAX, 0.0f64);
         for &j in ring {
             let d2 = self.positions[j as usize].distance_squared(p);
-            min_sq = min_sq.min(d2);
-            sum_sq += d2;
+            min = min.min(d2);
+            sum += d2;
         }
-        let mean_sq = sum_sq / ring.len().max(1) as f64;
-        let original = p * self.scale + self.center;
-        let rounding = original.abs().max_element() * f64::from(f32::EPSILON) * 0.5 / self.scale;
-        let shape = min_sq * mean_sq * f64::from(level).powi(3);
-        let ratio = (rounding / shape.max(f64::MIN_POSITIVE)) as f32;
-        -1.0 + 2.0 * share_between(ratio, TWICE_ROUNDING_NONE, TWICE_ROUNDING_FULL)
+        RingEdges {
+            min,
+            mean: sum / ring.len().max(1) as f64,
+        }
     }
 
     /// How much of its ring's linear fit ([`ring_intercept`](Self::ring_intercept)) vertex
@@ -588,10 +598,8 @@ impl SurfaceMesh {
     /// vertices, 0.032 at 524k, 0.26 at 2M.
     #[inline(always)]
     fn rounding_share(&self, v: usize, tilt: &Tilt) -> f32 {
-        let original = self.positions[v] * self.scale + self.center;
-        let rounding = original.abs().max_element() * f64::from(f32::EPSILON) * 0.5 / self.scale;
         let shape = f64::from(tilt.edge).powi(3) * f64::from(tilt.curvature).powi(2);
-        let ratio = rounding / shape.max(f64::MIN_POSITIVE);
+        let ratio = self.input_rounding(v) / shape.max(f64::MIN_POSITIVE);
         share_between(ratio as f32, ROUNDING_NONE, ROUNDING_FULL)
     }
 
@@ -1157,6 +1165,12 @@ fn unpack(p: &Packed) -> Sym {
 struct TangentPlanes<'a> {
     normals: &'a [Vec3],
     areas: &'a [f64],
+}
+
+/// Squared edge lengths of a 1-ring ([`SurfaceMesh::ring_edges_squared`]).
+struct RingEdges {
+    min: f64,
+    mean: f64,
 }
 
 /// What [`SurfaceMesh::normal_tilt`] finds at a vertex: the tangent correction δ of its
