@@ -895,16 +895,46 @@ fn chunk_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
     (offsets, spanning_offsets, spanning_faces)
 }
 
-/// The 1-ring of a vertex inside a closed manifold fan, or None. `candidates` holds the next
-/// corners of the vertex's faces, then their previous corners (as many). In a closed fan
-/// every neighbour is the next corner of exactly one face and the previous corner of exactly
-/// one: then both halves, sorted, are the same strictly increasing list, which is the ring.
-/// Two sorts of half the length are cheaper than one of all, and most vertices take this path.
-fn closed_fan(candidates: &mut [u32]) -> Option<&[u32]> {
-    let (next, previous) = candidates.split_at_mut(candidates.len() / 2);
-    insertion_sort(next);
-    insertion_sort(previous);
-    (next == previous && next.windows(2).all(|w| w[0] < w[1])).then_some(&*next)
+/// Appends the 1-ring of a vertex inside a closed manifold fan to `ring` and returns true;
+/// otherwise leaves `ring` as it was and returns false. `candidates` holds the next corners
+/// of the vertex's faces, then their previous corners (as many). In a closed fan every
+/// neighbour is the next corner of exactly one face and the previous corner of exactly one:
+/// then both halves, sorted, are the same strictly increasing list, which is the ring. Two
+/// sorts of half the length are cheaper than one of all, and most vertices take this path.
+fn closed_fan(candidates: &mut [u32], ring: &mut Vec<u32>) -> bool {
+    let half = candidates.len() / 2;
+    if half <= 8 {
+        // In registers, padded with the largest value: the fixed-length copies in and out
+        // avoid the memmove calls that slices of a varying length cost.
+        let lanes = |offset: usize| {
+            let mut lanes: [u32; 8] =
+                std::array::from_fn(|i| *candidates.get(offset + i).unwrap_or(&u32::MAX));
+            for slot in lanes.iter_mut().skip(half) {
+                *slot = u32::MAX;
+            }
+            sorting_network_8(&mut lanes);
+            lanes
+        };
+        let (next, previous) = (lanes(0), lanes(half));
+        let increasing = next
+            .windows(2)
+            .take(half.saturating_sub(1))
+            .all(|w| w[0] < w[1]);
+        if next != previous || !increasing {
+            return false;
+        }
+        ring.extend_from_slice(&next);
+        ring.truncate(ring.len() - 8 + half);
+        return true;
+    }
+    let (next, previous) = candidates.split_at_mut(half);
+    sort_short(next);
+    sort_short(previous);
+    if next != previous || !next.windows(2).all(|w| w[0] < w[1]) {
+        return false;
+    }
+    ring.extend_from_slice(next);
+    true
 }
 
 /// Appends the distinct values of `candidates` (sorting it) to `ring`, in increasing order;
@@ -928,8 +958,19 @@ fn distinct_neighbors(candidates: &mut [u32], ring: &mut Vec<u32>) -> bool {
     on_boundary
 }
 
-/// Sorts a short slice (a vertex's faces: about six); long ones go to the standard sort.
-fn insertion_sort(values: &mut [u32]) {
+/// Sorts a short slice (a vertex's faces: about six). Up to eight values go through a
+/// branch-free sorting network: insertion sort's comparisons on arbitrary neighbour indices
+/// mispredict about once per element, which made these sorts half the cost of building the
+/// rings. Longer slices take insertion sort, and beyond 16 the standard sort.
+fn sort_short(values: &mut [u32]) {
+    if values.len() <= 8 {
+        // Padding with the largest value keeps the real values in front.
+        let mut lanes = [u32::MAX; 8];
+        lanes[..values.len()].copy_from_slice(values);
+        sorting_network_8(&mut lanes);
+        values.copy_from_slice(&lanes[..values.len()]);
+        return;
+    }
     if values.len() > 16 {
         values.sort_unstable();
         return;
@@ -945,9 +986,26 @@ fn insertion_sort(values: &mut [u32]) {
     }
 }
 
-/// One vertex chunk's rings: the neighbours, where each owned vertex's ring ends in them,
-/// and the owned vertices' boundary flags.
-type ChunkRings = (Vec<u32>, Vec<u32>, Vec<bool>);
+/// Sorts eight values with the 19 compare-exchanges of the optimal network of depth 6
+/// (Knuth, TAOCP vol. 3, 5.3.4), each a min and a max.
+#[inline(always)]
+fn sorting_network_8(lanes: &mut [u32; 8]) {
+    const LAYERS: [&[(usize, usize)]; 6] = [
+        &[(0, 2), (1, 3), (4, 6), (5, 7)],
+        &[(0, 4), (1, 5), (2, 6), (3, 7)],
+        &[(0, 1), (2, 3), (4, 5), (6, 7)],
+        &[(2, 4), (3, 5)],
+        &[(1, 4), (3, 6)],
+        &[(1, 2), (3, 4), (5, 6)],
+    ];
+    for layer in LAYERS {
+        for &(i, j) in layer {
+            let (low, high) = (lanes[i].min(lanes[j]), lanes[i].max(lanes[j]));
+            lanes[i] = low;
+            lanes[j] = high;
+        }
+    }
+}
 
 impl SurfaceMesh {
     /// Distinct 1-ring neighbours per vertex (in increasing order), and whether the vertex
@@ -959,69 +1017,83 @@ impl SurfaceMesh {
     fn build_rings(&mut self) {
         let n = self.vertex_count();
         let this = &*self;
-        let build = |chunk: usize| {
-            let start = chunk * VERTEX_CHUNK;
-            let len = VERTEX_CHUNK.min(n - start);
-            let owned = start as u32..(start + len) as u32;
-            let mut offsets = vec![0u32; len + 1];
-            for face in this.chunk_faces(chunk) {
-                for &v in face {
-                    if owned.contains(&v) {
-                        offsets[(v - owned.start) as usize + 1] += 2;
-                    }
-                }
-            }
-            for i in 0..len {
-                offsets[i + 1] += offsets[i];
-            }
-            // Each vertex's stretch holds, per face around it, the next corner in its first
-            // half and the previous corner in its second half.
-            let mut fill = offsets[..len].to_vec();
-            let mut candidates = vec![0u32; offsets[len] as usize];
-            for face in this.chunk_faces(chunk) {
-                for (c, &v) in face.iter().enumerate() {
-                    if owned.contains(&v) {
-                        let i = (v - owned.start) as usize;
-                        let half = (offsets[i + 1] - offsets[i]) / 2;
-                        let slot = &mut fill[i];
-                        candidates[*slot as usize] = face[(c + 1) % 3];
-                        candidates[(*slot + half) as usize] = face[(c + 2) % 3];
-                        *slot += 1;
-                    }
-                }
-            }
-            // Where each owned vertex's ring ends in the chunk's `ring_out`.
-            let mut ends = Vec::with_capacity(len);
-            let mut boundary = Vec::with_capacity(len);
-            let mut ring_out = Vec::with_capacity(candidates.len() / 2 + len);
-            for i in 0..len {
-                let ring = &mut candidates[offsets[i] as usize..offsets[i + 1] as usize];
-                let on_boundary = if let Some(fan) = closed_fan(ring) {
-                    ring_out.extend_from_slice(fan);
-                    false
-                } else {
-                    distinct_neighbors(ring, &mut ring_out)
-                };
-                ends.push(ring_out.len() as u32);
-                boundary.push(on_boundary);
-            }
-            (ring_out, ends, boundary)
-        };
-        let chunks = n.div_ceil(VERTEX_CHUNK);
-        let parts: Vec<ChunkRings> = if chunks > 1 {
-            (0..chunks).into_par_iter().map(build).collect()
-        } else {
-            (0..chunks).map(build).collect()
-        };
-        // The chunks' rings concatenated, each chunk copying its own part in parallel.
-        let mut neighbors = vec![0u32; parts.iter().map(|p| p.0.len()).sum()];
+        // Each chunk writes its vertices' ring ends (local to its own neighbour list) and
+        // boundary flags straight into the final arrays, and keeps its scratch from chunk to
+        // chunk: freshly allocated buffers cost page faults that two threads serialise on.
         let mut offsets = vec![0u32; n + 1];
-        let mut destinations = Vec::with_capacity(chunks);
+        let mut boundary = vec![false; n];
+        let build =
+            |scratch: &mut RingScratch,
+             (chunk, (ends, boundary)): (usize, (&mut [u32], &mut [bool]))| {
+                let start = chunk * VERTEX_CHUNK;
+                let len = ends.len();
+                let owned = start as u32..(start + len) as u32;
+                let RingScratch {
+                    offsets,
+                    fill,
+                    candidates,
+                } = scratch;
+                offsets.clear();
+                offsets.resize(len + 1, 0);
+                for face in this.chunk_faces(chunk) {
+                    for &v in face {
+                        if owned.contains(&v) {
+                            offsets[(v - owned.start) as usize + 1] += 2;
+                        }
+                    }
+                }
+                for i in 0..len {
+                    offsets[i + 1] += offsets[i];
+                }
+                // Each vertex's stretch holds, per face around it, the next corner in its first
+                // half and the previous corner in its second half.
+                fill.clear();
+                fill.extend_from_slice(&offsets[..len]);
+                candidates.clear();
+                candidates.resize(offsets[len] as usize, 0);
+                for face in this.chunk_faces(chunk) {
+                    for (c, &v) in face.iter().enumerate() {
+                        if owned.contains(&v) {
+                            let i = (v - owned.start) as usize;
+                            let half = (offsets[i + 1] - offsets[i]) / 2;
+                            let slot = &mut fill[i];
+                            candidates[*slot as usize] = face[(c + 1) % 3];
+                            candidates[(*slot + half) as usize] = face[(c + 2) % 3];
+                            *slot += 1;
+                        }
+                    }
+                }
+                // The closed-fan path writes eight entries before it truncates.
+                let mut ring_out = Vec::with_capacity(candidates.len() / 2 + len + 8);
+                for i in 0..len {
+                    let ring = &mut candidates[offsets[i] as usize..offsets[i + 1] as usize];
+                    boundary[i] =
+                        !closed_fan(ring, &mut ring_out) && distinct_neighbors(ring, &mut ring_out);
+                    ends[i] = ring_out.len() as u32;
+                }
+                ring_out
+            };
+        let parts: Vec<Vec<u32>> = if n > VERTEX_CHUNK {
+            offsets[1..]
+                .par_chunks_mut(VERTEX_CHUNK)
+                .zip(boundary.par_chunks_mut(VERTEX_CHUNK))
+                .enumerate()
+                .map_init(RingScratch::default, build)
+                .collect()
+        } else {
+            let mut scratch = RingScratch::default();
+            let (ends, flags) = (&mut offsets[1..], &mut boundary[..]);
+            vec![build(&mut scratch, (0, (ends, flags)))]
+        };
+        // The chunks' rings concatenated, each chunk copying its own part and shifting its
+        // ends in parallel.
+        let mut neighbors = vec![0u32; parts.iter().map(Vec::len).sum()];
+        let mut destinations = Vec::with_capacity(parts.len());
         let (mut rest, mut base) = (&mut neighbors[..], 0u32);
         for part in &parts {
-            let (destination, tail) = std::mem::take(&mut rest).split_at_mut(part.0.len());
+            let (destination, tail) = std::mem::take(&mut rest).split_at_mut(part.len());
             destinations.push((destination, base));
-            base += part.0.len() as u32;
+            base += part.len() as u32;
             rest = tail;
         }
         parts
@@ -1029,16 +1101,24 @@ impl SurfaceMesh {
             .zip(destinations)
             .zip(offsets[1..].par_chunks_mut(VERTEX_CHUNK))
             .for_each(|((part, (destination, base)), ends)| {
-                destination.copy_from_slice(&part.0);
-                for (end, &local) in ends.iter_mut().zip(&part.1) {
-                    *end = base + local;
+                destination.copy_from_slice(part);
+                for end in ends {
+                    *end += base;
                 }
             });
-        let boundary = parts.iter().flat_map(|p| p.2.iter().copied()).collect();
         self.neighbor_offsets = offsets;
         self.neighbors = neighbors;
         self.boundary = boundary;
     }
+}
+
+/// One thread's reusable buffers for [`SurfaceMesh::build_rings`]: a chunk's per-vertex
+/// candidate offsets, fill cursors and candidates.
+#[derive(Default)]
+struct RingScratch {
+    offsets: Vec<u32>,
+    fill: Vec<u32>,
+    candidates: Vec<u32>,
 }
 
 /// Mixed Voronoi areas of a triangle's three corners (Meyer et al. 2003, section 3.3), from
@@ -1062,5 +1142,45 @@ pub(crate) fn mixed_corner_areas(l2: [f64; 3], area: f64) -> [f64; 3] {
     } else {
         let s = 0.5 * area / (w[0] + w[1] + w[2]);
         [s * (w[1] + w[2]), s * (w[2] + w[0]), s * (w[0] + w[1])]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sorting_network_sorts_every_binary_input() {
+        // The 0-1 principle: a comparator network that sorts all 2⁸ binary inputs sorts
+        // every input.
+        for bits in 0u32..256 {
+            let mut lanes: [u32; 8] = std::array::from_fn(|i| (bits >> i) & 1);
+            sorting_network_8(&mut lanes);
+            assert!(
+                lanes.windows(2).all(|w| w[0] <= w[1]),
+                "{bits:08b}: {lanes:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn short_sorts_match_the_standard_sort_at_every_length() {
+        let mut state = 0x9e37_79b9_u32;
+        for len in 0..=20 {
+            for _ in 0..50 {
+                let mut values: Vec<u32> = (0..len)
+                    .map(|_| {
+                        state ^= state << 13;
+                        state ^= state >> 17;
+                        state ^= state << 5;
+                        state % 12
+                    })
+                    .collect();
+                let mut expected = values.clone();
+                expected.sort_unstable();
+                sort_short(&mut values);
+                assert_eq!(values, expected);
+            }
+        }
     }
 }
