@@ -567,7 +567,7 @@ impl SurfaceMesh {
     /// input's rounding may have moved it.
     #[inline(always)]
     fn input_rounding(&self, v: usize) -> f64 {
-        let original = self.positions[v] * self.scale + self.center;
+        let original = self.position(v) * self.scale + self.center;
         original.abs().max_element() * f64::from(f32::EPSILON) * 0.5 / self.scale
     }
 
@@ -575,11 +575,11 @@ impl SurfaceMesh {
     /// an isolated vertex).
     #[inline(always)]
     fn ring_edges_squared(&self, v: usize) -> RingEdges {
-        let p = self.positions[v];
+        let p = self.position(v);
         let ring = self.neighbors(v);
         let (mut min, mut sum) = (f64::MAX, 0.0f64);
         for &j in ring {
-            let d2 = self.positions[j as usize].distance_squared(p);
+            let d2 = self.position(j as usize).distance_squared(p);
             min = min.min(d2);
             sum += d2;
         }
@@ -609,7 +609,7 @@ impl SurfaceMesh {
     /// averages the neighbours' independent rounding errors.
     fn ring_intercept(&self, v: usize, normals: &[Vec3]) -> Vec3 {
         let frame = Frame::new(normals[v]);
-        let p = self.positions[v];
+        let p = self.position(v);
         let ring = self.neighbors(v);
         // Offsets once, on the stack for rings of up to 32 (longer rings keep the normal).
         let mut offsets = [(0.0f32, 0.0f32); 32];
@@ -621,7 +621,7 @@ impl SurfaceMesh {
         // in f64 and summed in f32: the sums have no cancellation.
         let (mut su, mut sw, mut suu, mut suw, mut sww) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
         for (slot, &j) in offsets.iter_mut().zip(ring) {
-            let d = (self.positions[j as usize] - p).as_vec3();
+            let d = (self.position(j as usize) - p).as_vec3();
             let (u, w) = (d.dot(frame.u), d.dot(frame.w));
             *slot = (u, w);
             su += u;
@@ -666,7 +666,7 @@ impl SurfaceMesh {
     fn normal_tilt(&self, v: usize, frame: &Frame, normals: &[Vec3]) -> Tilt {
         // In f32: offsets are differenced in f64 first, and heights of O(κh²) keep a relative
         // precision of about 1e-6 there, far below what the tilt changes.
-        let p = self.positions[v];
+        let p = self.position(v);
         let ring = self.neighbors(v);
         // Weighted moments: second (tt), heights (th), third (ttt), normal differences (tg).
         let (mut uu, mut uw, mut ww) = (0.0f32, 0.0, 0.0);
@@ -675,7 +675,7 @@ impl SurfaceMesh {
         let (mut ugu, mut wgu, mut ugw, mut wgw) = (0.0f32, 0.0, 0.0, 0.0);
         let mut sum_sq = 0.0f32;
         for &j in ring {
-            let d = (self.positions[j as usize] - p).as_vec3();
+            let d = (self.position(j as usize) - p).as_vec3();
             let (u, w) = (d.dot(frame.u), d.dot(frame.w));
             let t2 = u * u + w * w;
             if t2 <= 0.0 {
@@ -842,12 +842,12 @@ impl SurfaceMesh {
     fn fill_smoothing_weights(&self, planes: &TangentPlanes, v: usize, out: &mut [f32]) {
         let normals = planes.normals;
         let ring = self.neighbors(v);
-        let p = self.positions[v];
+        let p = self.position(v);
         // Squared lengths first (kept in `out`): their mean sets the radius, and needs no
         // square root.
         let mut sum_sq = 0.0;
         for (slot, &j) in out.iter_mut().zip(ring) {
-            let d2 = self.positions[j as usize].distance_squared(p);
+            let d2 = self.position(j as usize).distance_squared(p);
             sum_sq += d2;
             *slot = d2 as f32;
         }
@@ -877,18 +877,18 @@ impl SurfaceMesh {
             .faces
             .iter()
             .map(|f| {
-                let p = f.map(|i| self.positions[i as usize]);
+                let p = f.map(|i| self.position(i as usize));
                 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
             })
             .collect();
         par_map(self.vertex_count(), |v| {
             let normal = face_normals[v].as_dvec3();
             let (u, w) = tangent_frame(normal);
-            let p = self.positions[v];
+            let p = self.position(v);
             let mut m = [0.0; 3];
             let mut total = 0.0;
             for &j in self.neighbors(v) {
-                let d = self.positions[j as usize] - p;
+                let d = self.position(j as usize) - p;
                 let len2 = d.length_squared();
                 let tangent = d - normal * normal.dot(d);
                 let Some(tangent) = tangent.try_normalize() else {
@@ -926,7 +926,7 @@ impl SurfaceMesh {
         let mut laplace = vec![DVec3::ZERO; n];
         let mut angle_sum = vec![0.0f64; n];
         for f in &self.faces {
-            let p = f.map(|i| self.positions[i as usize]);
+            let p = f.map(|i| self.position(i as usize));
             for c in 0..3 {
                 let (a, b) = ((c + 1) % 3, (c + 2) % 3);
                 let ea = p[a] - p[c];

@@ -85,7 +85,14 @@ impl Default for WeldOptions {
 /// vertex*; use [`SurfaceMesh::scatter`] to get per-original-vertex values.
 #[derive(Debug, Clone)]
 pub struct SurfaceMesh {
-    pub(crate) positions: Vec<DVec3>,
+    /// The input coordinates of each surface vertex (its cluster's representative). The
+    /// normalised position is computed from them on every read
+    /// ([`position`](Self::position)): the same bits as storing it, at half the memory.
+    pub(crate) positions: Vec<Vec3>,
+    /// `1 / scale`, as the weld computed it.
+    pub(crate) inverse_scale: f64,
+    /// [`normalized_positions`](Self::normalized_positions), built on first use.
+    pub(crate) normalized: OnceLock<Vec<DVec3>>,
     /// Grouped by the [`VERTEX_CHUNK`] of their lowest corner, in input order within a chunk,
     /// each in its input winding.
     pub(crate) faces: Vec<[u32; 3]>,
@@ -240,7 +247,12 @@ impl SurfaceMesh {
 
         let (surface_positions, original_to_surface) =
             weld_positions(positions, center, scale, weld.relative_tolerance);
-        let faces = non_degenerate_faces(&surface_positions, &original_to_surface, indices);
+        let inverse_scale = 1.0 / scale;
+        let faces = non_degenerate_faces(
+            |v| normalized(surface_positions[v], center, inverse_scale),
+            &original_to_surface,
+            indices,
+        );
         if faces.is_empty() {
             return Err(GeometryError::AllTrianglesDegenerate {
                 triangles: indices.len() / 3,
@@ -257,7 +269,7 @@ impl SurfaceMesh {
     }
 
     fn from_parts(
-        positions: Vec<DVec3>,
+        positions: Vec<Vec3>,
         faces: Vec<[u32; 3]>,
         original_to_surface: Vec<u32>,
         center: DVec3,
@@ -269,6 +281,8 @@ impl SurfaceMesh {
         let (chunk_face_offsets, spanning_offsets, spanning_faces) = chunk_faces(n, &faces);
         let mut mesh = Self {
             positions,
+            inverse_scale: 1.0 / scale,
+            normalized: OnceLock::new(),
             faces,
             original_to_surface,
             center,
@@ -338,9 +352,9 @@ impl SurfaceMesh {
                 for face in self.chunk_faces(chunk) {
                     // (Indexing, not `array::map`, which is not always inlined.)
                     let p = [
-                        self.positions[face[0] as usize],
-                        self.positions[face[1] as usize],
-                        self.positions[face[2] as usize],
+                        self.position(face[0] as usize),
+                        self.position(face[1] as usize),
+                        self.position(face[2] as usize),
                     ];
                     // Edge i is opposite corner i.
                     let (e0, e1) = (p[2] - p[1], p[0] - p[2]);
@@ -419,9 +433,18 @@ impl SurfaceMesh {
         &self.faces
     }
 
-    /// Surface-vertex positions in normalised coordinates `(p - center) / scale`.
+    /// Surface-vertex positions in normalised coordinates `(p - center) / scale`. Built and
+    /// kept on first call (24 bytes per vertex); the estimators read
+    /// [`position`](Self::position) instead.
     pub fn normalized_positions(&self) -> &[DVec3] {
-        &self.positions
+        self.normalized
+            .get_or_init(|| par_map(self.vertex_count(), |v| self.position(v)))
+    }
+
+    /// The normalised position `(p - center) / scale` of surface vertex `v`.
+    #[inline(always)]
+    pub(crate) fn position(&self, v: usize) -> DVec3 {
+        normalized(self.positions[v], self.center, self.inverse_scale)
     }
 
     /// The bounding-box centre of the input, subtracted before scaling.
@@ -553,6 +576,13 @@ const ORDER_BITS: u32 = 10;
 /// numbering their authors expect.
 const REORDER_MIN: usize = VERTEX_CHUNK;
 
+/// An input position in normalised coordinates, `(p - center) · inverse_scale`: one
+/// expression for the weld and every later read, so that all see the same bits.
+#[inline(always)]
+fn normalized(p: Vec3, center: DVec3, inverse_scale: f64) -> DVec3 {
+    (p.as_dvec3() - center) * inverse_scale
+}
+
 /// `x` rounded to the nearest integer (halves away from zero), without the libm call that
 /// `f64::round` is on a baseline x86-64 build; saturates beyond the `i64` range.
 #[inline]
@@ -675,10 +705,10 @@ fn weld_positions(
     center: DVec3,
     scale: f64,
     tolerance: f64,
-) -> (Vec<DVec3>, Vec<u32>) {
+) -> (Vec<Vec3>, Vec<u32>) {
     let n = input.len();
     let inverse_scale = 1.0 / scale;
-    let normalized = |i: usize| (input[i].as_dvec3() - center) * inverse_scale;
+    let input_normalized = |i: usize| normalized(input[i], center, inverse_scale);
     let inverse_tolerance = 1.0 / tolerance;
     // The weld cell along one axis: grid coordinates, or the bits for a zero tolerance.
     let fine = |x: f64| -> i64 {
@@ -703,7 +733,7 @@ fn weld_positions(
         ((at + 0.5) * side).clamp(0.0, side - 1.0) as u64
     };
     let keys = par_map(n, |i| {
-        let p = normalized(i);
+        let p = input_normalized(i);
         let k = fine_key(p);
         let cell = [coarse(k[0], p.x), coarse(k[1], p.y), coarse(k[2], p.z)];
         morton(cell) << 32 | i as u64
@@ -731,7 +761,7 @@ fn weld_positions(
             group.clear();
             group.extend(sorted[start..end].iter().map(|&e| {
                 let i = e as u32;
-                (fine_key(normalized(i as usize)), i)
+                (fine_key(input_normalized(i as usize)), i)
             }));
             group.sort_unstable();
             for (k, &(key, i)) in group.iter().enumerate() {
@@ -758,23 +788,27 @@ fn weld_positions(
         representatives = order;
     }
     let positions = par_map(representatives.len(), |c| {
-        normalized(representatives[c] as usize)
+        input[representatives[c] as usize]
     });
     (positions, map)
 }
 
 /// Remaps triangles to surface vertices and drops those with a repeated vertex or a
 /// vanishing area relative to their longest edge (so slivers stay, true needles go).
-fn non_degenerate_faces(positions: &[DVec3], map: &[u32], indices: &[u32]) -> Vec<[u32; 3]> {
+fn non_degenerate_faces(
+    position: impl Fn(usize) -> DVec3 + Sync,
+    map: &[u32],
+    indices: &[u32],
+) -> Vec<[u32; 3]> {
     let keep = |t: &[u32]| {
         let f = [map[t[0] as usize], map[t[1] as usize], map[t[2] as usize]];
         if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
             return None;
         }
         let (a, b, c) = (
-            positions[f[0] as usize],
-            positions[f[1] as usize],
-            positions[f[2] as usize],
+            position(f[0] as usize),
+            position(f[1] as usize),
+            position(f[2] as usize),
         );
         let longest = (b - a)
             .length_squared()

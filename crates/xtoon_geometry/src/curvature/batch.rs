@@ -265,9 +265,9 @@ impl SurfaceMesh {
         for l in 0..BATCH {
             let f = face(l);
             let p = [
-                self.positions[f[0] as usize],
-                self.positions[f[1] as usize],
-                self.positions[f[2] as usize],
+                self.position(f[0] as usize),
+                self.position(f[1] as usize),
+                self.position(f[2] as usize),
             ];
             let n = [
                 normals[f[0] as usize],
