@@ -379,18 +379,56 @@ impl SurfaceMesh {
     /// (twicing) to 1 (K(K(T)) or deeper), 0 for none.
     fn first_average(&self, planes: &TangentPlanes) -> (Vec<Packed>, Vec<f32>) {
         let n = self.vertex_count();
-        let raw = self.raw_world_tensors(planes.normals);
+        // The averages replace the raw tensors in place, chunk by chunk: two arrays of world
+        // tensors at once were the estimate's peak (24 bytes per vertex more). A chunk reads
+        // its own raw tensors until it has averaged all of its vertices, and those of other
+        // chunks from a copy of the vertices that have a neighbour in another chunk, so no
+        // vertex reads an average where it needs a raw tensor.
+        let mut tensors = self.raw_world_tensors(planes.normals);
+        let chunk_of = |v: usize| v / VERTEX_CHUNK;
+        let border: Vec<u32> = (0..n as u32)
+            .into_par_iter()
+            .filter(|&v| {
+                let chunk = chunk_of(v as usize);
+                self.neighbors(v as usize)
+                    .iter()
+                    .any(|&j| chunk_of(j as usize) != chunk)
+            })
+            .collect();
+        let border_raw: Vec<Packed> = border.par_iter().map(|&v| tensors[v as usize]).collect();
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
         // them: that would cost 24 bytes per vertex for the whole estimate.
-        let mut tensors = vec![[0.0f32; 6]; n];
         let mut second = vec![0.0f32; n];
-        par_for_each_pair_mut(&mut tensors, &mut second, |v, out, second| {
-            let mean = self.ring_mean(planes, &raw, v);
-            let disagreement = disagreement(&unpack(&raw[v]), &mean);
-            *out = pack(&mean);
-            *second = share_between(disagreement, SCATTER, NOISE)
-                - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
-        });
+        tensors
+            .par_chunks_mut(VERTEX_CHUNK)
+            .zip(second.par_chunks_mut(VERTEX_CHUNK))
+            .enumerate()
+            .for_each_init(
+                Vec::new,
+                |means: &mut Vec<Packed>, (chunk, (raw, second))| {
+                    let start = chunk * VERTEX_CHUNK;
+                    let own = start..start + raw.len();
+                    let raw_at = |j: usize| -> &Packed {
+                        if own.contains(&j) {
+                            &raw[j - start]
+                        } else {
+                            // Every neighbour outside the chunk is a border vertex.
+                            let slot = border.binary_search(&(j as u32));
+                            debug_assert!(slot.is_ok());
+                            &border_raw[slot.unwrap_or(0)]
+                        }
+                    };
+                    means.clear();
+                    for (v, second) in own.clone().zip(second.iter_mut()) {
+                        let mean = self.ring_mean_of(planes, raw_at, v);
+                        let disagreement = disagreement(&unpack(raw_at(v)), &mean);
+                        means.push(pack(&mean));
+                        *second = share_between(disagreement, SCATTER, NOISE)
+                            - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
+                    }
+                    raw.copy_from_slice(means);
+                },
+            );
         (tensors, second)
     }
 
@@ -785,8 +823,19 @@ impl SurfaceMesh {
     /// `tensors`, as a world tensor tangent to `v`'s plane.
     #[inline(always)]
     fn ring_mean(&self, planes: &TangentPlanes, tensors: &[Packed], v: usize) -> Sym {
+        self.ring_mean_of(planes, |j| &tensors[j], v)
+    }
+
+    /// [`ring_mean`](Self::ring_mean) with each vertex's tensor read through `tensor`.
+    #[inline(always)]
+    fn ring_mean_of<'t>(
+        &self,
+        planes: &TangentPlanes,
+        tensor: impl Fn(usize) -> &'t Packed,
+        v: usize,
+    ) -> Sym {
         self.with_smoothing_weights(planes, v, |ring_weights| {
-            self.smoothing_sum(planes, tensors, ring_weights, v)
+            self.smoothing_sum_of(planes, tensor, ring_weights, v)
                 .mean_in_plane(planes.normals[v])
         })
     }
@@ -802,11 +851,23 @@ impl SurfaceMesh {
         ring_weights: &[f32],
         v: usize,
     ) -> Transport {
+        self.smoothing_sum_of(planes, |j| &tensors[j], ring_weights, v)
+    }
+
+    /// [`smoothing_sum`](Self::smoothing_sum) with each vertex's tensor read through `tensor`.
+    #[inline(always)]
+    fn smoothing_sum_of<'t>(
+        &self,
+        planes: &TangentPlanes,
+        tensor: impl Fn(usize) -> &'t Packed,
+        ring_weights: &[f32],
+        v: usize,
+    ) -> Transport {
         let mut sum = Transport::default();
-        sum.add_own(planes.areas[v] as f32, &unpack(&tensors[v]));
+        sum.add_own(planes.areas[v] as f32, &unpack(tensor(v)));
         for (&j, &w) in self.neighbors(v).iter().zip(ring_weights) {
             let j = j as usize;
-            sum.add(w, &unpack(&tensors[j]), planes.normals[j]);
+            sum.add(w, &unpack(tensor(j)), planes.normals[j]);
         }
         sum
     }
@@ -1418,5 +1479,49 @@ mod tests {
         assert!(compared > noisy / 2, "{compared} compared");
         // Beyond the reach the levels were not computed: the limit did skip work.
         assert!((0..mesh.vertex_count()).any(|v| limited.tensors[v] != everywhere[v]));
+    }
+
+    /// [`SurfaceMesh::first_average`] overwrites the raw tensors chunk by chunk; every vertex,
+    /// those whose rings cross into other chunks included, must get what averaging a separate
+    /// copy of the raw tensors gives, bit for bit.
+    #[test]
+    fn first_average_in_place_matches_averaging_a_copy() {
+        // Jittered, so that the spatial order leaves ragged chunk borders.
+        let torus = tessellate(
+            Surface::Torus {
+                major: 1.0,
+                minor: 0.4,
+            },
+            384,
+            192,
+            Tessellation::Jittered { amount: 0.5 },
+            7,
+        );
+        let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
+        let n = mesh.vertex_count();
+        assert!(n > 2 * VERTEX_CHUNK, "{n} vertices: several chunks");
+        let normals = mesh.refined_normals(mesh.face_averaged_normals());
+        let planes = TangentPlanes {
+            normals: &normals,
+            areas: mesh.point_areas(),
+        };
+        let (in_place, _) = mesh.first_average(&planes);
+        let raw = mesh.raw_world_tensors(&normals);
+        let crossing = (0..n)
+            .filter(|&v| {
+                let chunk = v / VERTEX_CHUNK;
+                mesh.neighbors(v)
+                    .iter()
+                    .any(|&j| j as usize / VERTEX_CHUNK != chunk)
+            })
+            .count();
+        assert!(crossing > 0, "no ring crosses a chunk border");
+        for (v, average) in in_place.iter().enumerate() {
+            assert_eq!(
+                *average,
+                pack(&mesh.ring_mean(&planes, &raw, v)),
+                "vertex {v}"
+            );
+        }
     }
 }
