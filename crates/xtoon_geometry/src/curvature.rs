@@ -605,6 +605,8 @@ impl SurfaceMesh {
     /// input's rounding may have moved it.
     #[inline(always)]
     fn input_rounding(&self, v: usize) -> f64 {
+        // The round trip rather than the stored input coordinates: it is how the rule was
+        // tuned, and it keeps the output's bits (the two differ by an ulp at most).
         let original = self.position(v) * self.scale + self.center;
         original.abs().max_element() * f64::from(f32::EPSILON) * 0.5 / self.scale
     }

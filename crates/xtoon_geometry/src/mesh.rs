@@ -434,8 +434,8 @@ impl SurfaceMesh {
     }
 
     /// Surface-vertex positions in normalised coordinates `(p - center) / scale`. Built and
-    /// kept on first call (24 bytes per vertex); the estimators read
-    /// [`position`](Self::position) instead.
+    /// kept on first call (24 bytes per vertex); the estimators instead normalise the
+    /// stored input coordinates as they read them, to the same bits.
     pub fn normalized_positions(&self) -> &[DVec3] {
         self.normalized
             .get_or_init(|| par_map(self.vertex_count(), |v| self.position(v)))
