@@ -615,11 +615,10 @@ impl SurfaceMesh {
     /// an isolated vertex).
     #[inline(always)]
     fn ring_edges_squared(&self, v: usize) -> RingEdges {
-        let p = self.position(v);
         let ring = self.neighbors(v);
         let (mut min, mut sum) = (f64::MAX, 0.0f64);
         for &j in ring {
-            let d2 = self.position(j as usize).distance_squared(p);
+            let d2 = f64::from(self.offset(v, j as usize).length_squared());
             min = min.min(d2);
             sum += d2;
         }
@@ -649,7 +648,6 @@ impl SurfaceMesh {
     /// averages the neighbours' independent rounding errors.
     fn ring_intercept(&self, v: usize, normals: &[Vec3]) -> Vec3 {
         let frame = Frame::new(normals[v]);
-        let p = self.position(v);
         let ring = self.neighbors(v);
         // Offsets once, on the stack for rings of up to 32 (longer rings keep the normal).
         let mut offsets = [(0.0f32, 0.0f32); 32];
@@ -657,11 +655,11 @@ impl SurfaceMesh {
             return normals[v];
         }
         // The normal equations [Σ1 Σu Σw; Σu Σuu Σuw; Σw Σuw Σww], the vertex counting once
-        // at t = 0; only the first column of their inverse is needed. Offsets are differenced
-        // in f64 and summed in f32: the sums have no cancellation.
+        // at t = 0; only the first column of their inverse is needed. Offsets (`offset`) and
+        // sums are in f32: the sums have no cancellation.
         let (mut su, mut sw, mut suu, mut suw, mut sww) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
         for (slot, &j) in offsets.iter_mut().zip(ring) {
-            let d = (self.position(j as usize) - p).as_vec3();
+            let d = self.offset(v, j as usize);
             let (u, w) = (d.dot(frame.u), d.dot(frame.w));
             *slot = (u, w);
             su += u;
@@ -704,9 +702,9 @@ impl SurfaceMesh {
     /// fit against 85 + 100 ms.)
     #[inline(always)]
     fn normal_tilt(&self, v: usize, frame: &Frame, normals: &[Vec3]) -> Tilt {
-        // In f32: offsets are differenced in f64 first, and heights of O(κh²) keep a relative
-        // precision of about 1e-6 there, far below what the tilt changes.
-        let p = self.position(v);
+        // In f32: offsets are the input coordinates' exact differences (`offset`), and heights
+        // of O(κh²) keep a relative precision of about 1e-6 there, far below what the tilt
+        // changes.
         let ring = self.neighbors(v);
         // Weighted moments: second (tt), heights (th), third (ttt), normal differences (tg).
         let (mut uu, mut uw, mut ww) = (0.0f32, 0.0, 0.0);
@@ -715,7 +713,7 @@ impl SurfaceMesh {
         let (mut ugu, mut wgu, mut ugw, mut wgw) = (0.0f32, 0.0, 0.0, 0.0);
         let mut sum_sq = 0.0f32;
         for &j in ring {
-            let d = (self.position(j as usize) - p).as_vec3();
+            let d = self.offset(v, j as usize);
             let (u, w) = (d.dot(frame.u), d.dot(frame.w));
             let t2 = u * u + w * w;
             if t2 <= 0.0 {
@@ -905,14 +903,13 @@ impl SurfaceMesh {
     fn fill_smoothing_weights(&self, planes: &TangentPlanes, v: usize, out: &mut [f32]) {
         let normals = planes.normals;
         let ring = self.neighbors(v);
-        let p = self.position(v);
         // Squared lengths first (kept in `out`): their mean sets the radius, and needs no
         // square root.
         let mut sum_sq = 0.0;
         for (slot, &j) in out.iter_mut().zip(ring) {
-            let d2 = self.position(j as usize).distance_squared(p);
-            sum_sq += d2;
-            *slot = d2 as f32;
+            let d2 = self.offset(v, j as usize).length_squared();
+            sum_sq += f64::from(d2);
+            *slot = d2;
         }
         let radius_sq = SMOOTHING_RADIUS * SMOOTHING_RADIUS * sum_sq / ring.len().max(1) as f64;
         if radius_sq <= 0.0 {

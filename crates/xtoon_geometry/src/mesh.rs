@@ -91,6 +91,8 @@ pub struct SurfaceMesh {
     pub(crate) positions: Vec<Vec3>,
     /// `1 / scale`, as the weld computed it.
     pub(crate) inverse_scale: f64,
+    /// The same in f32, for [`offset`](Self::offset).
+    pub(crate) inverse_scale_f32: f32,
     /// [`normalized_positions`](Self::normalized_positions), built on first use.
     pub(crate) normalized: OnceLock<Vec<DVec3>>,
     /// Grouped by the [`VERTEX_CHUNK`] of their lowest corner, in input order within a chunk,
@@ -282,6 +284,7 @@ impl SurfaceMesh {
         let mut mesh = Self {
             positions,
             inverse_scale: 1.0 / scale,
+            inverse_scale_f32: (1.0 / scale) as f32,
             normalized: OnceLock::new(),
             faces,
             original_to_surface,
@@ -445,6 +448,17 @@ impl SurfaceMesh {
     #[inline(always)]
     pub(crate) fn position(&self, v: usize) -> DVec3 {
         normalized(self.positions[v], self.center, self.inverse_scale)
+    }
+
+    /// The offset from surface vertex `from` to `to` in normalised units, in f32: what the
+    /// ring fits read. The two input coordinates are differenced in f32, which is exact
+    /// where they lie within a factor of two of each other (Sterbenz), as a ring's neighbours
+    /// do away from a coordinate plane through the origin, and elsewhere rounds relative to
+    /// the offset itself; so it is as precise as differencing normalised f64 positions and
+    /// rounding to f32, without the conversions.
+    #[inline(always)]
+    pub(crate) fn offset(&self, from: usize, to: usize) -> Vec3 {
+        (self.positions[to] - self.positions[from]) * self.inverse_scale_f32
     }
 
     /// The bounding-box centre of the input, subtracted before scaling.

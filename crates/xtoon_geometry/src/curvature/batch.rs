@@ -264,19 +264,15 @@ impl SurfaceMesh {
         let mut normal_differences = [[Vec3::ZERO; BATCH]; 2];
         for l in 0..BATCH {
             let f = face(l);
-            let p = [
-                self.position(f[0] as usize),
-                self.position(f[1] as usize),
-                self.position(f[2] as usize),
-            ];
+
             let n = [
                 normals[f[0] as usize],
                 normals[f[1] as usize],
                 normals[f[2] as usize],
             ];
             // Edge i runs between the two corners other than i.
-            edges[0][l] = (p[2] - p[1]).as_vec3();
-            edges[1][l] = (p[0] - p[2]).as_vec3();
+            edges[0][l] = self.offset(f[1] as usize, f[2] as usize);
+            edges[1][l] = self.offset(f[2] as usize, f[0] as usize);
             normal_differences[0][l] = n[2] - n[1];
             normal_differences[1][l] = n[0] - n[2];
         }
