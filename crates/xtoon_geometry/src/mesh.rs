@@ -952,18 +952,10 @@ fn chunk_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
 fn closed_fan(candidates: &mut [u32], ring: &mut Vec<u32>) -> bool {
     let half = candidates.len() / 2;
     if half <= 8 {
-        // In registers, padded with the largest value: the fixed-length copies in and out
-        // avoid the memmove calls that slices of a varying length cost.
-        let lanes = |offset: usize| {
-            let mut lanes: [u32; 8] =
-                std::array::from_fn(|i| *candidates.get(offset + i).unwrap_or(&u32::MAX));
-            for slot in lanes.iter_mut().skip(half) {
-                *slot = u32::MAX;
-            }
-            sorting_network_8(&mut lanes);
-            lanes
-        };
-        let (next, previous) = (lanes(0), lanes(half));
+        let (next, previous) = (
+            sorted_lanes(&candidates[..half]),
+            sorted_lanes(&candidates[half..]),
+        );
         let increasing = next
             .windows(2)
             .take(half.saturating_sub(1))
@@ -1006,19 +998,9 @@ fn distinct_neighbors(candidates: &mut [u32], ring: &mut Vec<u32>) -> bool {
     on_boundary
 }
 
-/// Sorts a short slice (a vertex's faces: about six). Up to eight values go through a
-/// branch-free sorting network: insertion sort's comparisons on arbitrary neighbour indices
-/// mispredict about once per element, which made these sorts half the cost of building the
-/// rings. Longer slices take insertion sort, and beyond 16 the standard sort.
+/// Sorts a slice of a vertex's corners that is too long for [`sorted_lanes`] (closed fans
+/// of more than eight faces): insertion sort up to 16 values, the standard sort beyond.
 fn sort_short(values: &mut [u32]) {
-    if values.len() <= 8 {
-        // Padding with the largest value keeps the real values in front.
-        let mut lanes = [u32::MAX; 8];
-        lanes[..values.len()].copy_from_slice(values);
-        sorting_network_8(&mut lanes);
-        values.copy_from_slice(&lanes[..values.len()]);
-        return;
-    }
     if values.len() > 16 {
         values.sort_unstable();
         return;
@@ -1032,6 +1014,17 @@ fn sort_short(values: &mut [u32]) {
         }
         values[j] = v;
     }
+}
+
+/// Up to eight `values`, sorted, in the front lanes of an array padded with `u32::MAX` (which
+/// keeps the real values in front). Built lane by lane at a fixed length, in registers: a
+/// copy of a varying-length slice is a `memmove` call, which cost more than the sort.
+#[inline(always)]
+fn sorted_lanes(values: &[u32]) -> [u32; 8] {
+    debug_assert!(values.len() <= 8);
+    let mut lanes = std::array::from_fn(|i| values.get(i).copied().unwrap_or(u32::MAX));
+    sorting_network_8(&mut lanes);
+    lanes
 }
 
 /// Sorts eight values with the 19 compare-exchanges of the optimal network of depth 6

@@ -264,7 +264,6 @@ impl SurfaceMesh {
         let mut normal_differences = [[Vec3::ZERO; BATCH]; 2];
         for l in 0..BATCH {
             let f = face(l);
-
             let n = [
                 normals[f[0] as usize],
                 normals[f[1] as usize],
