@@ -18,6 +18,8 @@
 //!   vertices shared by two objects, so the file's `v` order cannot be recovered from it.
 //!   Negative (relative) indices are resolved; texture and normal indices (`v/vt/vn`) are
 //!   ignored; `l` and `p` records and every other keyword are skipped.
+//!   The file is read a line at a time, so loading holds the parsed arrays, not the text
+//!   (several times their size).
 //! - **Fan triangulation** (`v0 vi vi+1`) is exact for convex and planar polygons, which is
 //!   what exporters write; a strongly non-convex polygon gets overlapping triangles.
 //! - **glTF**: the default scene (or the first scene) is walked depth-first from its root
@@ -203,16 +205,21 @@ pub fn load_mesh(path: &Path) -> Result<LoadedMesh, MeshLoadError> {
                 .unwrap_or_default(),
         });
     };
-    let bytes = std::fs::read(path).map_err(|source| MeshLoadError::Io {
+    let io_error = |source| MeshLoadError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
     let ctx = Ctx { path, format };
+    let read = || std::fs::read(path).map_err(io_error);
     let mesh = match format {
-        MeshFormat::Obj => obj::parse(&ctx, &bytes)?,
-        MeshFormat::Ply => ply::parse(&ctx, &bytes)?,
-        MeshFormat::Stl => stl::parse(&ctx, bytes)?,
-        MeshFormat::Gltf => gltf::parse(&ctx, &bytes)?,
+        // Streamed: the text of a large OBJ is several times the size of what it holds.
+        MeshFormat::Obj => {
+            let file = std::fs::File::open(path).map_err(io_error)?;
+            obj::parse(&ctx, std::io::BufReader::with_capacity(1 << 16, file))?
+        }
+        MeshFormat::Ply => ply::parse(&ctx, &read()?)?,
+        MeshFormat::Stl => stl::parse(&ctx, read()?)?,
+        MeshFormat::Gltf => gltf::parse(&ctx, &read()?)?,
     };
     ctx.validate(mesh)
 }
@@ -343,23 +350,37 @@ mod obj {
 
     use super::{Ctx, LoadedMesh, MeshLoadError, push_fan};
     use glam::Vec3;
+    use std::io::BufRead;
 
-    pub(super) fn parse(ctx: &Ctx<'_>, bytes: &[u8]) -> Result<LoadedMesh, MeshLoadError> {
+    /// Reads the file line by line, holding one line of its text at a time.
+    pub(super) fn parse(
+        ctx: &Ctx<'_>,
+        mut file: impl BufRead,
+    ) -> Result<LoadedMesh, MeshLoadError> {
         let mut mesh = LoadedMesh::default();
         let mut polygon: Vec<u32> = Vec::new();
+        let mut raw = Vec::new();
         let mut logical_line = String::new();
-        let mut first_line_number = 0;
-        let mut parse_record = |line: &str, line_number: usize| {
-            record(ctx, line, line_number, &mut mesh, &mut polygon)
-        };
-
-        for (line_index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
-            let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+        let (mut line_number, mut first_line_number) = (0, 0);
+        loop {
+            raw.clear();
+            let read = file
+                .read_until(b'\n', &mut raw)
+                .map_err(|source| MeshLoadError::Io {
+                    path: ctx.path.to_path_buf(),
+                    source,
+                })?;
+            if read == 0 {
+                break;
+            }
+            line_number += 1;
+            let line = raw.strip_suffix(b"\n").unwrap_or(&raw);
+            let line = line.strip_suffix(b"\r").unwrap_or(line);
             // Lossy: non-UTF-8 bytes in comments or names must not reject the file; in a
             // number they become U+FFFD and fail to parse.
-            let text = String::from_utf8_lossy(raw);
+            let text = String::from_utf8_lossy(line);
             if logical_line.is_empty() {
-                first_line_number = line_index + 1;
+                first_line_number = line_number;
             }
             // A trailing backslash continues the record on the next line.
             if let Some(continued) = text.strip_suffix('\\') {
@@ -367,12 +388,28 @@ mod obj {
                 logical_line.push(' ');
                 continue;
             }
-            logical_line.push_str(&text);
-            parse_record(&logical_line, first_line_number)?;
-            logical_line.clear();
+            if logical_line.is_empty() {
+                record(ctx, &text, line_number, &mut mesh, &mut polygon)?;
+            } else {
+                logical_line.push_str(&text);
+                record(
+                    ctx,
+                    &logical_line,
+                    first_line_number,
+                    &mut mesh,
+                    &mut polygon,
+                )?;
+                logical_line.clear();
+            }
         }
         if !logical_line.is_empty() {
-            parse_record(&logical_line, first_line_number)?;
+            record(
+                ctx,
+                &logical_line,
+                first_line_number,
+                &mut mesh,
+                &mut polygon,
+            )?;
         }
         Ok(mesh)
     }

@@ -216,6 +216,32 @@ fn obj_keeps_unreferenced_vertices_and_forward_references() {
     assert_eq!(mesh.indices, vec![0, 1, 2]);
 }
 
+/// The OBJ reader streams the file a line at a time: lines longer than its read buffer, a
+/// last line without a newline and continued records keep their meaning and line numbers.
+#[test]
+fn obj_streams_long_lines_and_numbers_lines_across_continuations() {
+    let dir = TempDir::new("obj-stream");
+    let comment = format!("# {}\n", "x".repeat(300_000));
+    let text = format!("{comment}v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 \\\n 2 \\\n 3");
+    let mesh = load_ok(&dir.write("long.obj", text.as_bytes()));
+    assert_eq!(mesh.positions.len(), 3);
+    assert_eq!(mesh.indices, vec![0, 1, 2]);
+
+    // The bad coordinate is on line 7: the continued face took lines 5 and 6.
+    let text = format!("{comment}v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 \\\n 3\nv 0 y 0\n");
+    let error = load_err(&dir.write("numbered.obj", text.as_bytes()));
+    assert!(error.to_string().contains("line 7:"), "{error}");
+    // An error inside a continued record names its first line.
+    let text = "v 0 0 0\nv 1 0 0\nf 1 \\\n 2\n";
+    let error = load_err(&dir.write("continued.obj", text.as_bytes()));
+    assert!(error.to_string().contains("line 3:"), "{error}");
+
+    // A directory named like an OBJ opens but cannot be read: an I/O error, not a panic.
+    let folder = dir.0.join("folder.obj");
+    std::fs::create_dir_all(&folder).expect("create folder");
+    assert!(matches!(load_err(&folder), MeshLoadError::Io { .. }));
+}
+
 #[test]
 fn obj_errors_name_the_file_and_fault() {
     let dir = TempDir::new("obj-errors");
