@@ -1053,108 +1053,143 @@ impl SurfaceMesh {
     /// touches an edge that does not have exactly two faces (open boundary or
     /// non-manifold). In parallel over vertex chunks: each chunk buckets the other two
     /// corners of every face it touches ([`chunk_faces`](Self::chunk_faces)) by owned
-    /// corner, sorts each bucket and counts repeats; the chunks' rings are then
-    /// concatenated.
+    /// corner, sorts each bucket and counts repeats. The chunks run in waves of a few per
+    /// thread, each wave's rings appended in chunk order, so that no more than a wave's
+    /// rings are held beside the whole list (all chunks' rings, then a copy, held the
+    /// weld's peak at 2M vertices: 48 MiB).
     fn build_rings(&mut self) {
         let n = self.vertex_count();
         let this = &*self;
-        // Each chunk writes its vertices' ring ends (local to its own neighbour list) and
-        // boundary flags straight into the final arrays, and keeps its scratch from chunk to
-        // chunk: freshly allocated buffers cost page faults that two threads serialise on.
+        // Each chunk writes its vertices' ring ends (local to its own ring) and boundary
+        // flags straight into the final arrays, and buffers are reused from chunk to chunk:
+        // freshly allocated ones cost page faults that two threads serialise on.
         let mut offsets = vec![0u32; n + 1];
         let mut boundary = vec![false; n];
-        let build =
-            |scratch: &mut RingScratch,
-             (chunk, (ends, boundary)): (usize, (&mut [u32], &mut [bool]))| {
-                let start = chunk * VERTEX_CHUNK;
-                let len = ends.len();
-                let owned = start as u32..(start + len) as u32;
-                let RingScratch {
-                    offsets,
-                    fill,
-                    candidates,
-                } = scratch;
-                offsets.clear();
-                offsets.resize(len + 1, 0);
-                for face in this.chunk_faces(chunk) {
-                    for &v in face {
-                        if owned.contains(&v) {
-                            offsets[(v - owned.start) as usize + 1] += 2;
-                        }
+        let build = |scratch: &mut RingScratch,
+                     ring_out: &mut Vec<u32>,
+                     chunk: usize,
+                     ends: &mut [u32],
+                     boundary: &mut [bool]| {
+            let start = chunk * VERTEX_CHUNK;
+            let len = ends.len();
+            let owned = start as u32..(start + len) as u32;
+            let RingScratch {
+                offsets,
+                fill,
+                candidates,
+            } = scratch;
+            offsets.clear();
+            offsets.resize(len + 1, 0);
+            for face in this.chunk_faces(chunk) {
+                for &v in face {
+                    if owned.contains(&v) {
+                        offsets[(v - owned.start) as usize + 1] += 2;
                     }
                 }
-                for i in 0..len {
-                    offsets[i + 1] += offsets[i];
-                }
-                // Each vertex's stretch holds, per face around it, the next corner in its first
-                // half and the previous corner in its second half.
-                fill.clear();
-                fill.extend_from_slice(&offsets[..len]);
-                candidates.clear();
-                candidates.resize(offsets[len] as usize, 0);
-                for face in this.chunk_faces(chunk) {
-                    for (c, &v) in face.iter().enumerate() {
-                        if owned.contains(&v) {
-                            let i = (v - owned.start) as usize;
-                            let half = (offsets[i + 1] - offsets[i]) / 2;
-                            let slot = &mut fill[i];
-                            candidates[*slot as usize] = face[(c + 1) % 3];
-                            candidates[(*slot + half) as usize] = face[(c + 2) % 3];
-                            *slot += 1;
-                        }
+            }
+            for i in 0..len {
+                offsets[i + 1] += offsets[i];
+            }
+            // Each vertex's stretch holds, per face around it, the next corner in its first
+            // half and the previous corner in its second half.
+            fill.clear();
+            fill.extend_from_slice(&offsets[..len]);
+            candidates.clear();
+            candidates.resize(offsets[len] as usize, 0);
+            for face in this.chunk_faces(chunk) {
+                for (c, &v) in face.iter().enumerate() {
+                    if owned.contains(&v) {
+                        let i = (v - owned.start) as usize;
+                        let half = (offsets[i + 1] - offsets[i]) / 2;
+                        let slot = &mut fill[i];
+                        candidates[*slot as usize] = face[(c + 1) % 3];
+                        candidates[(*slot + half) as usize] = face[(c + 2) % 3];
+                        *slot += 1;
                     }
                 }
-                // The closed-fan path writes eight entries before it truncates.
-                let mut ring_out = Vec::with_capacity(candidates.len() / 2 + len + 8);
-                for i in 0..len {
-                    let ring = &mut candidates[offsets[i] as usize..offsets[i + 1] as usize];
-                    boundary[i] =
-                        !closed_fan(ring, &mut ring_out) && distinct_neighbors(ring, &mut ring_out);
-                    ends[i] = ring_out.len() as u32;
-                }
-                ring_out
-            };
-        let parts: Vec<Vec<u32>> = if n > VERTEX_CHUNK {
-            offsets[1..]
-                .par_chunks_mut(VERTEX_CHUNK)
-                .zip(boundary.par_chunks_mut(VERTEX_CHUNK))
-                .enumerate()
-                .map_init(RingScratch::default, build)
-                .collect()
-        } else {
-            let mut scratch = RingScratch::default();
-            let (ends, flags) = (&mut offsets[1..], &mut boundary[..]);
-            vec![build(&mut scratch, (0, (ends, flags)))]
+            }
+            ring_out.clear();
+            // The closed-fan path writes eight entries before it truncates.
+            ring_out.reserve(candidates.len() / 2 + len + 8);
+            for i in 0..len {
+                let ring = &mut candidates[offsets[i] as usize..offsets[i + 1] as usize];
+                boundary[i] = !closed_fan(ring, ring_out) && distinct_neighbors(ring, ring_out);
+                ends[i] = ring_out.len() as u32;
+            }
         };
-        // The chunks' rings concatenated, each chunk copying its own part and shifting its
-        // ends in parallel.
-        let mut neighbors = vec![0u32; parts.iter().map(Vec::len).sum()];
-        let mut destinations = Vec::with_capacity(parts.len());
-        let (mut rest, mut base) = (&mut neighbors[..], 0u32);
-        for part in &parts {
-            let (destination, tail) = std::mem::take(&mut rest).split_at_mut(part.len());
-            destinations.push((destination, base));
-            base += part.len() as u32;
-            rest = tail;
+        // Zeroed, so that its pages are mapped only as the rings are copied in (in parallel):
+        // a closed surface has about six neighbours per vertex, and more grow the list.
+        let mut neighbors = vec![0u32; 6 * n];
+        let mut total = 0;
+        let chunks = n.div_ceil(VERTEX_CHUNK).max(1);
+        let wave = 2 * rayon::current_num_threads().max(1);
+        let scratch = std::sync::Mutex::new(Vec::<RingScratch>::new());
+        let mut rings: Vec<Vec<u32>> = Vec::new();
+        for first in (0..chunks).step_by(wave) {
+            let last = (first + wave).min(chunks);
+            let vertices = first * VERTEX_CHUNK..(last * VERTEX_CHUNK).min(n);
+            rings.resize_with(last - first, Vec::new);
+            let work = rings
+                .iter_mut()
+                .zip(offsets[vertices.start + 1..=vertices.end].chunks_mut(VERTEX_CHUNK))
+                .zip(boundary[vertices.clone()].chunks_mut(VERTEX_CHUNK))
+                .enumerate();
+            let run = |(k, ((ring_out, ends), flags)): (
+                usize,
+                ((&mut Vec<u32>, &mut [u32]), &mut [bool]),
+            )| {
+                let mut own = lock(&scratch).pop().unwrap_or_default();
+                build(&mut own, ring_out, first + k, ends, flags);
+                lock(&scratch).push(own);
+            };
+            if chunks > 1 {
+                work.collect::<Vec<_>>().into_par_iter().for_each(run);
+            } else {
+                work.for_each(run);
+            }
+            // The wave's rings appended in chunk order, each chunk copying its own and
+            // shifting its ends in parallel.
+            let wave_len: usize = rings.iter().map(Vec::len).sum();
+            if neighbors.len() < total + wave_len {
+                neighbors.resize(total + wave_len, 0);
+            }
+            let mut destinations = Vec::with_capacity(rings.len());
+            let (mut rest, mut base) = (&mut neighbors[total..], total as u32);
+            for ring in &rings {
+                let (destination, tail) = std::mem::take(&mut rest).split_at_mut(ring.len());
+                destinations.push((destination, base));
+                base += ring.len() as u32;
+                rest = tail;
+            }
+            total += wave_len;
+            rings
+                .par_iter()
+                .zip(destinations)
+                .zip(offsets[vertices.start + 1..=vertices.end].par_chunks_mut(VERTEX_CHUNK))
+                .for_each(|((ring, (destination, base)), ends)| {
+                    destination.copy_from_slice(ring);
+                    for end in ends {
+                        *end += base;
+                    }
+                });
         }
-        parts
-            .par_iter()
-            .zip(destinations)
-            .zip(offsets[1..].par_chunks_mut(VERTEX_CHUNK))
-            .for_each(|((part, (destination, base)), ends)| {
-                destination.copy_from_slice(part);
-                for end in ends {
-                    *end += base;
-                }
-            });
+        neighbors.truncate(total);
+        neighbors.shrink_to_fit();
         self.neighbor_offsets = offsets;
         self.neighbors = neighbors;
         self.boundary = boundary;
     }
 }
 
-/// One thread's reusable buffers for [`SurfaceMesh::build_rings`]: a chunk's per-vertex
-/// candidate offsets, fill cursors and candidates.
+/// The guarded value, also after a panic elsewhere (the buffers stay valid).
+fn lock<T>(mutex: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    mutex
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Reusable buffers for [`SurfaceMesh::build_rings`]: a chunk's per-vertex candidate
+/// offsets, fill cursors and candidates.
 #[derive(Default)]
 struct RingScratch {
     offsets: Vec<u32>,
@@ -1222,6 +1257,35 @@ mod tests {
                 sort_short(&mut values);
                 assert_eq!(values, expected);
             }
+        }
+    }
+
+    /// More than six neighbours per vertex on average (every triangle of 24 points on the
+    /// moment curve, no three of them collinear: 23 each) outgrow the ring list's first
+    /// allocation; the rings must still be every vertex's distinct neighbours.
+    #[test]
+    fn rings_longer_than_six_per_vertex_are_complete() {
+        let n = 24u32;
+        let positions: Vec<Vec3> = (0..n)
+            .map(|i| {
+                let t = i as f32 / n as f32;
+                Vec3::new(t, t * t, t * t * t)
+            })
+            .collect();
+        let mut indices = Vec::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                for c in b + 1..n {
+                    indices.extend([a, b, c]);
+                }
+            }
+        }
+        let mesh = SurfaceMesh::new(&positions, &indices).expect("valid mesh");
+        assert_eq!(mesh.face_count(), indices.len() / 3);
+        for v in 0..n as usize {
+            let others: Vec<u32> = (0..n).filter(|&w| w as usize != v).collect();
+            assert_eq!(mesh.neighbors(v), &others[..], "ring of vertex {v}");
+            assert!(mesh.boundary_vertices()[v], "vertex {v} is on non-manifold edges");
         }
     }
 }
