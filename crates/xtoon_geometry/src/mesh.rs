@@ -1134,18 +1134,17 @@ impl SurfaceMesh {
                 .zip(offsets[vertices.start + 1..=vertices.end].chunks_mut(VERTEX_CHUNK))
                 .zip(boundary[vertices.clone()].chunks_mut(VERTEX_CHUNK))
                 .enumerate();
-            let run = |(k, ((ring_out, ends), flags)): (
-                usize,
-                ((&mut Vec<u32>, &mut [u32]), &mut [bool]),
-            )| {
+            let run = |k: usize, ring_out: &mut Vec<u32>, ends: &mut [u32], flags: &mut [bool]| {
                 let mut own = lock(&scratch).pop().unwrap_or_default();
                 build(&mut own, ring_out, first + k, ends, flags);
                 lock(&scratch).push(own);
             };
             if chunks > 1 {
-                work.collect::<Vec<_>>().into_par_iter().for_each(run);
+                work.collect::<Vec<_>>()
+                    .into_par_iter()
+                    .for_each(|(k, ((ring_out, ends), flags))| run(k, ring_out, ends, flags));
             } else {
-                work.for_each(run);
+                work.for_each(|(k, ((ring_out, ends), flags))| run(k, ring_out, ends, flags));
             }
             // The wave's rings appended in chunk order, each chunk copying its own and
             // shifting its ends in parallel.
@@ -1285,7 +1284,10 @@ mod tests {
         for v in 0..n as usize {
             let others: Vec<u32> = (0..n).filter(|&w| w as usize != v).collect();
             assert_eq!(mesh.neighbors(v), &others[..], "ring of vertex {v}");
-            assert!(mesh.boundary_vertices()[v], "vertex {v} is on non-manifold edges");
+            assert!(
+                mesh.boundary_vertices()[v],
+                "vertex {v} is on non-manifold edges"
+            );
         }
     }
 }
