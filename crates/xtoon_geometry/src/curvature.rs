@@ -323,70 +323,97 @@ impl SurfaceMesh {
             normals: &normals,
             areas: self.point_areas(),
         };
-        let (tensors, second) = self.first_average(&planes);
+        let border = self.chunk_border();
+        let (mut tensors, second) = self.first_average(&planes, &border);
         // Where noise leaves even two averages rough, those vertices read a deeper average.
         let deep = self.noise_averages(&planes, &tensors, &second);
         // The second and last pass goes straight to principal curvatures; where the first
         // average is as good as it gets (irregular tessellations) it averages no further.
-        Curvature::from_fn(n, self.scale, directions, |v| {
-            let frame = Frame::new(normals[v]);
-            if frame.n == Vec3::ZERO {
-                return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
-            }
-            let [mut kuu, mut kuw, mut kww] = frame.tangent(&unpack(&tensors[v]));
-            let mut share = second[v];
-            // Where the input's f32 rounding, not the average's bias, dominates the raw fits,
-            // twicing gives way to more averaging.
-            if share < 0.0 {
-                let level = (kuu * kuu + 2.0 * kuw * kuw + kww * kww).sqrt();
-                share = share.max(self.rounding_second_share(v, level));
-            }
-            if share != 0.0 {
-                let deep_share = match &deep {
-                    Some(deep) if share > 0.0 => deep.share[v],
-                    _ => 0.0,
-                };
-                let [suu, suw, sww] = self.with_smoothing_weights(&planes, v, |ring_weights| {
-                    let average = |source: &[Packed]| {
-                        self.smoothing_sum(&planes, source, ring_weights, v)
-                            .read(&frame)
-                    };
-                    match &deep {
-                        Some(deep) if deep_share == 1.0 => average(&deep.tensors),
-                        Some(deep) if deep_share > 0.0 => {
-                            let (twice, deeper) = (average(&tensors), average(&deep.tensors));
-                            std::array::from_fn(|i| twice[i] + deep_share * (deeper[i] - twice[i]))
-                        }
-                        _ => average(&tensors),
-                    }
-                });
-                kuu += share * (suu - kuu);
-                kuw += share * (suw - kuw);
-                kww += share * (sww - kww);
-            }
-            let k = [f64::from(kuu), f64::from(kuw), f64::from(kww)];
-            principal(
-                k,
-                frame.u.as_dvec3(),
-                frame.w.as_dvec3(),
-                frame.n.as_dvec3(),
-            )
-        })
+        if directions {
+            return Curvature::from_fn(n, self.scale, true, |v| {
+                self.last_pass(&planes, v, |j| &tensors[j], &second, deep.as_ref())
+            });
+        }
+        // Without directions the four values fit in a tensor's slot, so the last pass, too,
+        // overwrites its input: the columns are then split off once the normals are gone.
+        let inverse_scale = 1.0 / self.scale;
+        let mut unused = vec![(); n];
+        self.update_in_place(&border, &mut tensors, &mut unused, |v, before, ()| {
+            let (k1, k2, _, _) =
+                self.last_pass(&planes, v, |j| before.get(j), &second, deep.as_ref());
+            let [k1, k2, mean, gauss] = output_values(k1, k2, inverse_scale);
+            [k1, k2, mean, gauss, 0.0, 0.0]
+        });
+        drop((deep, second, normals));
+        Curvature::from_packed_values(&tensors)
     }
 
-    /// The first ring average K(T) of the raw world tensors T on `planes`, and per vertex what
-    /// the second average adds from how much T and K(T) [`disagree`](disagreement): −1
-    /// (twicing) to 1 (K(K(T)) or deeper), 0 for none.
-    fn first_average(&self, planes: &TangentPlanes) -> (Vec<Packed>, Vec<f32>) {
-        let n = self.vertex_count();
-        // The averages replace the raw tensors in place, chunk by chunk: two arrays of world
-        // tensors at once were the estimate's peak (24 bytes per vertex more). A chunk reads
-        // its own raw tensors until it has averaged all of its vertices, and those of other
-        // chunks from a copy of the vertices that have a neighbour in another chunk, so no
-        // vertex reads an average where it needs a raw tensor.
-        let mut tensors = self.raw_world_tensors(planes.normals);
+    /// The default estimator's last step at `v`, reading the first averages K(T) through
+    /// `tensor`: per the vertex's `second` share, twicing, K(T) itself, or a second average
+    /// (from `deep` where noise asks for one), then the principal curvatures and directions.
+    #[inline(always)]
+    fn last_pass<'t>(
+        &self,
+        planes: &TangentPlanes,
+        v: usize,
+        tensor: impl Fn(usize) -> &'t Packed,
+        second: &[f32],
+        deep: Option<&NoiseAverages>,
+    ) -> (f64, f64, DVec3, DVec3) {
+        let frame = Frame::new(planes.normals[v]);
+        if frame.n == Vec3::ZERO {
+            return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
+        }
+        let [mut kuu, mut kuw, mut kww] = frame.tangent(&unpack(tensor(v)));
+        let mut share = second[v];
+        // Where the input's f32 rounding, not the average's bias, dominates the raw fits,
+        // twicing gives way to more averaging.
+        if share < 0.0 {
+            let level = (kuu * kuu + 2.0 * kuw * kuw + kww * kww).sqrt();
+            share = share.max(self.rounding_second_share(v, level));
+        }
+        if share != 0.0 {
+            let deep_share = match deep {
+                Some(deep) if share > 0.0 => deep.share[v],
+                _ => 0.0,
+            };
+            let [suu, suw, sww] = self.with_smoothing_weights(planes, v, |ring_weights| {
+                let again = || {
+                    self.smoothing_sum_of(planes, &tensor, ring_weights, v)
+                        .read(&frame)
+                };
+                let deeper = |deep: &NoiseAverages| {
+                    self.smoothing_sum(planes, &deep.tensors, ring_weights, v)
+                        .read(&frame)
+                };
+                match deep {
+                    Some(deep) if deep_share == 1.0 => deeper(deep),
+                    Some(deep) if deep_share > 0.0 => {
+                        let (twice, deeper) = (again(), deeper(deep));
+                        std::array::from_fn(|i| twice[i] + deep_share * (deeper[i] - twice[i]))
+                    }
+                    _ => again(),
+                }
+            });
+            kuu += share * (suu - kuu);
+            kuw += share * (suw - kuw);
+            kww += share * (sww - kww);
+        }
+        let k = [f64::from(kuu), f64::from(kuw), f64::from(kww)];
+        principal(
+            k,
+            frame.u.as_dvec3(),
+            frame.w.as_dvec3(),
+            frame.n.as_dvec3(),
+        )
+    }
+
+    /// The vertices with a 1-ring neighbour in another [`VERTEX_CHUNK`], in increasing
+    /// order: those whose entries [`update_in_place`](Self::update_in_place) must copy before
+    /// it overwrites them.
+    fn chunk_border(&self) -> Vec<u32> {
         let chunk_of = |v: usize| v / VERTEX_CHUNK;
-        let border: Vec<u32> = (0..n as u32)
+        (0..self.vertex_count() as u32)
             .into_par_iter()
             .filter(|&v| {
                 let chunk = chunk_of(v as usize);
@@ -394,41 +421,61 @@ impl SurfaceMesh {
                     .iter()
                     .any(|&j| chunk_of(j as usize) != chunk)
             })
-            .collect();
-        let border_raw: Vec<Packed> = border.par_iter().map(|&v| tensors[v as usize]).collect();
+            .collect()
+    }
+
+    /// Replaces each vertex's entry of `values` by `update(v, before, &mut extra[v])`, where
+    /// `before` reads any vertex's entry as it was before this pass: one array instead of
+    /// an input and an output. In parallel over [`VERTEX_CHUNK`]s: a chunk updates all of its
+    /// vertices into a per-thread buffer and then writes them back, reading other chunks'
+    /// vertices from a copy of the `border` ones ([`chunk_border`](Self::chunk_border)) made
+    /// first, so no vertex reads an updated entry where it needs the old one.
+    fn update_in_place<T: Copy + Send + Sync, E: Send>(
+        &self,
+        border: &[u32],
+        values: &mut [T],
+        extra: &mut [E],
+        update: impl Fn(usize, &Before<'_, T>, &mut E) -> T + Sync,
+    ) {
+        let border_values: Vec<T> = border.par_iter().map(|&v| values[v as usize]).collect();
+        values
+            .par_chunks_mut(VERTEX_CHUNK)
+            .zip(extra.par_chunks_mut(VERTEX_CHUNK))
+            .enumerate()
+            .for_each_init(Vec::new, |updated: &mut Vec<T>, (chunk, (own, extra))| {
+                let start = chunk * VERTEX_CHUNK;
+                updated.clear();
+                let before = Before {
+                    own,
+                    start,
+                    border,
+                    border_values: &border_values,
+                };
+                for (v, extra) in (start..).zip(extra.iter_mut()) {
+                    updated.push(update(v, &before, extra));
+                }
+                own.copy_from_slice(updated);
+            });
+    }
+
+    /// The first ring average K(T) of the raw world tensors T on `planes`, and per vertex what
+    /// the second average adds from how much T and K(T) [`disagree`](disagreement): −1
+    /// (twicing) to 1 (K(K(T)) or deeper), 0 for none. The averages replace the raw tensors
+    /// in place ([`update_in_place`](Self::update_in_place), `border` its
+    /// [`chunk_border`](Self::chunk_border)): two arrays of world tensors at once were the
+    /// estimate's peak (24 bytes per vertex more).
+    fn first_average(&self, planes: &TangentPlanes, border: &[u32]) -> (Vec<Packed>, Vec<f32>) {
+        let mut tensors = self.raw_world_tensors(planes.normals);
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
         // them: that would cost 24 bytes per vertex for the whole estimate.
-        let mut second = vec![0.0f32; n];
-        tensors
-            .par_chunks_mut(VERTEX_CHUNK)
-            .zip(second.par_chunks_mut(VERTEX_CHUNK))
-            .enumerate()
-            .for_each_init(
-                Vec::new,
-                |means: &mut Vec<Packed>, (chunk, (raw, second))| {
-                    let start = chunk * VERTEX_CHUNK;
-                    let own = start..start + raw.len();
-                    let raw_at = |j: usize| -> &Packed {
-                        if own.contains(&j) {
-                            &raw[j - start]
-                        } else {
-                            // Every neighbour outside the chunk is a border vertex.
-                            let slot = border.binary_search(&(j as u32));
-                            debug_assert!(slot.is_ok());
-                            &border_raw[slot.unwrap_or(0)]
-                        }
-                    };
-                    means.clear();
-                    for (v, second) in own.clone().zip(second.iter_mut()) {
-                        let mean = self.ring_mean_of(planes, raw_at, v);
-                        let disagreement = disagreement(&unpack(raw_at(v)), &mean);
-                        means.push(pack(&mean));
-                        *second = share_between(disagreement, SCATTER, NOISE)
-                            - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
-                    }
-                    raw.copy_from_slice(means);
-                },
-            );
+        let mut second = vec![0.0f32; self.vertex_count()];
+        self.update_in_place(border, &mut tensors, &mut second, |v, raw, second| {
+            let mean = self.ring_mean_of(planes, |j| raw.get(j), v);
+            let disagreement = disagreement(&unpack(raw.get(v)), &mean);
+            *second = share_between(disagreement, SCATTER, NOISE)
+                - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
+            pack(&mean)
+        });
         (tensors, second)
     }
 
@@ -1128,11 +1175,8 @@ impl Curvature {
             |(start, k1_out, k2_out, mean, gauss, mut dir1, mut dir2)| {
                 for i in 0..k1_out.len() {
                     let (k1, k2, d1, d2) = principal(start + i);
-                    let (k1, k2) = (k1 * inverse_scale, k2 * inverse_scale);
-                    k1_out[i] = finite_f32(k1);
-                    k2_out[i] = finite_f32(k2);
-                    mean[i] = finite_f32(0.5 * (k1 + k2));
-                    gauss[i] = finite_f32(k1 * k2);
+                    [k1_out[i], k2_out[i], mean[i], gauss[i]] =
+                        output_values(k1, k2, inverse_scale);
                     if let (Some(dir1), Some(dir2)) = (dir1.as_deref_mut(), dir2.as_deref_mut()) {
                         dir1[i] = d1.as_vec3();
                         dir2[i] = d2.as_vec3();
@@ -1142,6 +1186,35 @@ impl Curvature {
         );
         out
     }
+}
+
+impl Curvature {
+    /// The values of each vertex from its `[k1, k2, H, K, _, _]` (as
+    /// [`output_values`] gives them); no directions.
+    fn from_packed_values(values: &[Packed]) -> Self {
+        let column = |i: usize| par_map(values.len(), |v| values[v][i]);
+        Self {
+            k1: column(0),
+            k2: column(1),
+            mean: column(2),
+            gauss: column(3),
+            dir1: Vec::new(),
+            dir2: Vec::new(),
+        }
+    }
+}
+
+/// `[k1, k2, H, K]` in input units and f32, from principal curvatures in normalised units
+/// (`inverse_scale`: one over the normalisation's length unit).
+#[inline(always)]
+fn output_values(k1: f64, k2: f64, inverse_scale: f64) -> [f32; 4] {
+    let (k1, k2) = (k1 * inverse_scale, k2 * inverse_scale);
+    [
+        finite_f32(k1),
+        finite_f32(k2),
+        finite_f32(0.5 * (k1 + k2)),
+        finite_f32(k1 * k2),
+    ]
 }
 
 /// Rounds to f32, saturating at the largest finite value instead of overflowing to infinity
@@ -1242,6 +1315,31 @@ struct Tilt {
     ratio: f32,
     edge: f32,
     curvature: f32,
+}
+
+/// Read access to a pass's input while [`SurfaceMesh::update_in_place`] overwrites it: a
+/// chunk's own entries (not yet overwritten), and the copied border entries for the others.
+struct Before<'a, T> {
+    own: &'a [T],
+    start: usize,
+    border: &'a [u32],
+    border_values: &'a [T],
+}
+
+impl<'a, T> Before<'a, T> {
+    /// Vertex `j`'s entry before the pass.
+    #[inline(always)]
+    fn get(&self, j: usize) -> &'a T {
+        match self.own.get(j.wrapping_sub(self.start)) {
+            Some(value) => value,
+            None => {
+                // Every neighbour outside the chunk is a border vertex.
+                let slot = self.border.binary_search(&(j as u32));
+                debug_assert!(slot.is_ok());
+                &self.border_values[slot.unwrap_or(0)]
+            }
+        }
+    }
 }
 
 /// The deeper averages of [`SurfaceMesh::noise_averages`]: per vertex, the tensor and the
@@ -1451,7 +1549,7 @@ mod tests {
             normals: &normals,
             areas: mesh.point_areas(),
         };
-        let (once, second) = mesh.first_average(&planes);
+        let (once, second) = mesh.first_average(&planes, &mesh.chunk_border());
         let noisy = second.iter().filter(|&&share| share > 0.0).count();
         assert!(
             noisy > 0 && noisy < mesh.vertex_count() / 4,
@@ -1504,7 +1602,7 @@ mod tests {
             normals: &normals,
             areas: mesh.point_areas(),
         };
-        let (in_place, _) = mesh.first_average(&planes);
+        let (in_place, _) = mesh.first_average(&planes, &mesh.chunk_border());
         let raw = mesh.raw_world_tensors(&normals);
         let crossing = (0..n)
             .filter(|&v| {
