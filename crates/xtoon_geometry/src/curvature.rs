@@ -1621,4 +1621,40 @@ mod tests {
             );
         }
     }
+
+    /// [`SurfaceMesh::curvature_values`] computes the default's last pass in place, chunk
+    /// by chunk; its values must be those of [`SurfaceMesh::curvature`] bit for bit, on a
+    /// mesh of several chunks with ragged borders and a noisy patch (whose vertices read the
+    /// deeper average).
+    #[test]
+    fn values_alone_match_the_full_estimate() {
+        let mut torus = tessellate(
+            Surface::Torus {
+                major: 1.0,
+                minor: 0.4,
+            },
+            384,
+            192,
+            Tessellation::Jittered { amount: 0.5 },
+            7,
+        );
+        let h = torus.mean_edge_length() as f32;
+        for (i, (p, n)) in torus.positions.iter_mut().zip(&torus.normals).enumerate() {
+            if p.x > 0.8 && p.y.abs() < 0.4 {
+                let pseudo_random = ((i as f32 * 12.9898).sin() * 43758.547).fract();
+                *p += *n * (0.2 * h * (pseudo_random - 0.5));
+            }
+        }
+        let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
+        assert!(mesh.vertex_count() > 2 * VERTEX_CHUNK);
+        for method in CurvatureMethod::ALL {
+            let full = mesh.curvature(method);
+            let values = mesh.curvature_values(method);
+            assert_eq!(values.k1, full.k1, "{method:?} k1");
+            assert_eq!(values.k2, full.k2, "{method:?} k2");
+            assert_eq!(values.mean, full.mean, "{method:?} mean");
+            assert_eq!(values.gauss, full.gauss, "{method:?} gauss");
+            assert!(values.dir1.is_empty() && values.dir2.is_empty());
+        }
+    }
 }
