@@ -318,13 +318,17 @@ impl SurfaceMesh {
         let n = self.vertex_count();
         // The face-averaged normals are only the refinement's input, which refines them in
         // place (a copy where they are cached): no second array of normals is held.
-        let normals = self.refined_normals(self.face_averaged_normals());
+        // One array of tensor slots for the whole estimate: the refinement's scratch, then
+        // the raw tensors, their averages and, in place, the output values.
+        let mut tensors = vec![[0.0f32; 6]; n];
+        let normals = self.refined_normals(self.face_averaged_normals(), &mut tensors);
         let planes = TangentPlanes {
             normals: &normals,
             areas: self.point_areas(),
         };
+        self.raw_world_tensors(&normals, &mut tensors);
         let border = self.chunk_border();
-        let (mut tensors, second) = self.first_average(&planes, &border);
+        let second = self.first_average(&planes, &border, &mut tensors);
         // Where noise leaves even two averages rough, those vertices read a deeper average.
         let deep = self.noise_averages(&planes, &tensors, &second);
         // The second and last pass goes straight to principal curvatures; where the first
@@ -458,25 +462,29 @@ impl SurfaceMesh {
             });
     }
 
-    /// The first ring average K(T) of the raw world tensors T on `planes`, and per vertex what
-    /// the second average adds from how much T and K(T) [`disagree`](disagreement): −1
-    /// (twicing) to 1 (K(K(T)) or deeper), 0 for none. The averages replace the raw tensors
-    /// in place ([`update_in_place`](Self::update_in_place), `border` its
+    /// Replaces the raw world tensors T (`tensors`) by their first ring average K(T) on
+    /// `planes`, and returns per vertex what the second average adds from how much T and
+    /// K(T) [`disagree`](disagreement): −1 (twicing) to 1 (K(K(T)) or deeper), 0 for none.
+    /// In place ([`update_in_place`](Self::update_in_place), `border` its
     /// [`chunk_border`](Self::chunk_border)): two arrays of world tensors at once were the
     /// estimate's peak (24 bytes per vertex more).
-    fn first_average(&self, planes: &TangentPlanes, border: &[u32]) -> (Vec<Packed>, Vec<f32>) {
-        let mut tensors = self.raw_world_tensors(planes.normals);
+    fn first_average(
+        &self,
+        planes: &TangentPlanes,
+        border: &[u32],
+        tensors: &mut [Packed],
+    ) -> Vec<f32> {
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
         // them: that would cost 24 bytes per vertex for the whole estimate.
         let mut second = vec![0.0f32; self.vertex_count()];
-        self.update_in_place(border, &mut tensors, &mut second, |v, raw, second| {
+        self.update_in_place(border, tensors, &mut second, |v, raw, second| {
             let mean = self.ring_mean_of(planes, |j| raw.get(j), v);
             let disagreement = disagreement(&unpack(raw.get(v)), &mean);
             *second = share_between(disagreement, SCATTER, NOISE)
                 - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
             pack(&mean)
         });
-        (tensors, second)
+        second
     }
 
     /// For the vertices that read as noise (`second[v] > 0`) where the ring resolves the
@@ -568,32 +576,34 @@ impl SurfaceMesh {
     /// On very fine meshes the input's f32 rounding, not the shape, limits the fit; there the
     /// normals take their ring's linear fit ([`rounding_share`](Self::rounding_share)), which
     /// took the 2M-vertex jittered torus from 0.058 to 0.041 % (libigl: 0.037 %).
-    fn refined_normals(&self, face_averaged: Cow<'_, [Vec3]>) -> Vec<Vec3> {
+    ///
+    /// `scratch` holds the intermediate normals and shares (20 of each slot's 24 bytes); the
+    /// caller then writes the raw tensors over it. Arrays of their own, freed here, would
+    /// stay resident beside the tensors where the allocator keeps freed blocks (glibc does,
+    /// below 32 MiB): 40 MiB of the estimate's peak at 2M vertices.
+    fn refined_normals(&self, face_averaged: Cow<'_, [Vec3]>, scratch: &mut [Packed]) -> Vec<Vec3> {
         let n = self.vertex_count();
-        let tilt_at = |normals: &[Vec3], v: usize| {
-            let normal = normals[v];
-            if normal == Vec3::ZERO {
-                return Tilt::default();
-            }
-            self.normal_tilt(v, &Frame::new(normal), normals)
-        };
         let tilted = |normal: Vec3, tilt: Vec3, share: f32| {
             if share == 0.0 {
                 return normal;
             }
             (normal + tilt * share).try_normalize().unwrap_or(normal)
         };
+        let (once, rest) = scratch.as_flattened_mut().split_at_mut(3 * n);
+        let (once, _) = once.as_chunks_mut::<3>();
+        let (ratios, rest) = rest.split_at_mut(n);
+        let rounding = &mut rest[..n];
+        rounding.fill(0.0);
         // The second pass reads only each vertex's own face-averaged normal, so it refines
         // them in place: three arrays of normals would be 12 bytes per vertex more at the
         // peak.
         let mut normals = face_averaged.into_owned();
-        let mut once = vec![Vec3::ZERO; n];
-        let mut ratios = vec![0.0f32; n];
-        par_for_each_pair_mut(&mut once, &mut ratios, |v, out, ratio| {
-            let first = tilt_at(&normals, v);
-            *out = tilted(normals[v], first.tilt, 1.0);
+        par_for_each_pair_mut(once, ratios, |v, out, ratio| {
+            let first = self.tilt_at(v, |j| normals[j]);
+            *out = tilted(normals[v], first.tilt, 1.0).to_array();
             *ratio = first.ratio;
         });
+        let (once, ratios) = (&*once, &*ratios);
         // The first pass's S came from face-averaged normals, whose first-order error it
         // passes on to δ through the ring's asymmetry; fitted again on its output, that error
         // shrinks by the same factor once more (measured: 524,288-vertex jittered torus,
@@ -603,33 +613,38 @@ impl SurfaceMesh {
         // region, not of one vertex: a jittered vertex whose face-averaged normal happens to
         // be nearly right has a small tilt of its own, so the share follows the largest
         // ratio in the ring.
-        let mut rounding = vec![0.0f32; n];
-        par_for_each_pair_mut(&mut normals, &mut rounding, |v, normal, rounding| {
+        par_for_each_pair_mut(&mut normals, rounding, |v, normal, rounding| {
             let ring_ratio = self
                 .neighbors(v)
                 .iter()
                 .fold(ratios[v], |max, &j| max.max(ratios[j as usize]));
             let share = tilt_share(ring_ratio);
             if share > 0.0 {
-                let again = tilt_at(&once, v);
-                let refined = tilted(once[v], again.tilt, 1.0);
+                let again = self.tilt_at(v, |j| Vec3::from_array(once[j]));
+                let refined = tilted(Vec3::from_array(once[v]), again.tilt, 1.0);
                 *normal = tilted(*normal, refined - *normal, share);
                 *rounding = share * self.rounding_share(v, &again);
             }
         });
-        drop(ratios);
         if !rounding.iter().any(|&share| share > 0.0) {
             return normals;
         }
-        // `once` is free again: it takes the ring fits.
-        par_for_each_mut(&mut once, |v, out| {
-            *out = normals[v];
+        // The first pass's normals are done with: their slots take the ring fits.
+        let (fits, rest) = scratch.as_flattened_mut().split_at_mut(3 * n);
+        let (fits, _) = fits.as_chunks_mut::<3>();
+        let rounding = &rest[n..2 * n];
+        par_for_each_mut(fits, |v, out| {
             if rounding[v] > 0.0 {
                 let fitted = self.ring_intercept(v, &normals);
-                *out = tilted(normals[v], fitted - normals[v], rounding[v]);
+                *out = tilted(normals[v], fitted - normals[v], rounding[v]).to_array();
+            } else {
+                *out = normals[v].to_array();
             }
         });
-        once
+        par_for_each_mut(&mut normals, |v, normal| {
+            *normal = Vec3::from_array(fits[v])
+        });
+        normals
     }
 
     /// The least share of the second average (−1: twicing, up to 1: K(K(T))) that vertex `v`
@@ -734,6 +749,17 @@ impl SurfaceMesh {
         intercept
     }
 
+    /// [`normal_tilt`](Self::normal_tilt) at `v` in the frame of its own normal, as
+    /// `normal` gives it for every vertex; none for a zero normal.
+    #[inline(always)]
+    fn tilt_at(&self, v: usize, normal: impl Fn(usize) -> Vec3) -> Tilt {
+        let own = normal(v);
+        if own == Vec3::ZERO {
+            return Tilt::default();
+        }
+        self.normal_tilt(v, &Frame::new(own), normal)
+    }
+
     /// The tangent vector δ that levels `v`'s plane (`frame`, on the face-averaged
     /// `normals`) against its 1-ring ([`refined_normals`](Self::refined_normals)), and
     /// `|δ| / (h·|S|)`, h being the ring's RMS edge length; zero where the ring does not
@@ -748,7 +774,7 @@ impl SurfaceMesh {
     /// face-major pass more: measured on the 524,288-vertex jittered torus, 118 ms for this
     /// fit against 85 + 100 ms.)
     #[inline(always)]
-    fn normal_tilt(&self, v: usize, frame: &Frame, normals: &[Vec3]) -> Tilt {
+    fn normal_tilt(&self, v: usize, frame: &Frame, normal: impl Fn(usize) -> Vec3) -> Tilt {
         // In f32: offsets are the input coordinates' exact differences (`offset`), and heights
         // of O(κh²) keep a relative precision of about 1e-6 there, far below what the tilt
         // changes.
@@ -767,7 +793,7 @@ impl SurfaceMesh {
                 continue;
             }
             sum_sq += t2;
-            let (h, other) = (d.dot(frame.n), normals[j as usize]);
+            let (h, other) = (d.dot(frame.n), normal(j as usize));
             let (gu, gw) = (other.dot(frame.u), other.dot(frame.w));
             let weight = 1.0 / t2;
             let (wu, wv) = (weight * u, weight * w);
@@ -820,17 +846,15 @@ impl SurfaceMesh {
     /// Per-vertex Rusinkiewicz tensors as world tensors tangent to each of `normals`: the
     /// corner-area-weighted mean of the incident faces' fits, each transported into the
     /// vertex's plane ([`Transport`]'s correction, applied per corner since the receiving
-    /// normal is known).
+    /// normal is known), into `raw` (one slot per vertex, every slot written).
     ///
     /// Face-major within chunks of vertices ([`SurfaceMesh::chunk_faces`]), so no
     /// per-face array is written: a chunk fits every face that touches it and adds it to
     /// those of its corners the chunk owns. Faces spanning two chunks are fitted by both;
     /// chunks are large and the vertices are in a spatial order, so that is a few per cent
     /// of the faces. Faces are fitted eight at a time ([`batch`]).
-    fn raw_world_tensors(&self, normals: &[Vec3]) -> Vec<Packed> {
+    fn raw_world_tensors(&self, normals: &[Vec3], raw: &mut [Packed]) {
         let areas = self.point_areas();
-        let n = self.vertex_count();
-        let mut raw = vec![[0.0f32; 6]; n];
         raw.par_chunks_mut(VERTEX_CHUNK).enumerate().for_each_init(
             Vec::new,
             |sums: &mut Vec<Sym>, (chunk, packed)| {
@@ -857,13 +881,14 @@ impl SurfaceMesh {
                 }
                 for ((v, sum), tensor) in (start..).zip(sums.iter()).zip(packed.iter_mut()) {
                     let area = areas[v] as f32;
-                    if area > 0.0 {
-                        *tensor = pack(&project(&scaled(sum, 1.0 / area), normals[v]));
-                    }
+                    *tensor = if area > 0.0 {
+                        pack(&project(&scaled(sum, 1.0 / area), normals[v]))
+                    } else {
+                        [0.0; 6]
+                    };
                 }
             },
         );
-        raw
     }
 
     /// One smoothing step at `v`: the weighted mean of its own and its 1-ring's world
@@ -1520,6 +1545,14 @@ mod tests {
     use super::*;
     use crate::shapes::{Surface, Tessellation, tessellate};
 
+    /// The default estimator's refined normals and raw world tensors.
+    fn refined_and_raw(mesh: &SurfaceMesh) -> (Vec<Vec3>, Vec<Packed>) {
+        let mut tensors = vec![[0.0f32; 6]; mesh.vertex_count()];
+        let normals = mesh.refined_normals(mesh.face_averaged_normals(), &mut tensors);
+        mesh.raw_world_tensors(&normals, &mut tensors);
+        (normals, tensors)
+    }
+
     /// [`SurfaceMesh::noise_averages`] computes each level only as far from the noisy vertices
     /// as the later levels read it. Where the last pass reads it (the noisy vertices and their
     /// rings), it must hold exactly what iterating the average over every vertex gives.
@@ -1544,12 +1577,12 @@ mod tests {
             }
         }
         let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
-        let normals = mesh.refined_normals(mesh.face_averaged_normals());
+        let (normals, mut once) = refined_and_raw(&mesh);
         let planes = TangentPlanes {
             normals: &normals,
             areas: mesh.point_areas(),
         };
-        let (once, second) = mesh.first_average(&planes, &mesh.chunk_border());
+        let second = mesh.first_average(&planes, &mesh.chunk_border(), &mut once);
         let noisy = second.iter().filter(|&&share| share > 0.0).count();
         assert!(
             noisy > 0 && noisy < mesh.vertex_count() / 4,
@@ -1597,13 +1630,13 @@ mod tests {
         let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
         let n = mesh.vertex_count();
         assert!(n > 2 * VERTEX_CHUNK, "{n} vertices: several chunks");
-        let normals = mesh.refined_normals(mesh.face_averaged_normals());
+        let (normals, raw) = refined_and_raw(&mesh);
         let planes = TangentPlanes {
             normals: &normals,
             areas: mesh.point_areas(),
         };
-        let (in_place, _) = mesh.first_average(&planes, &mesh.chunk_border());
-        let raw = mesh.raw_world_tensors(&normals);
+        let mut in_place = raw.clone();
+        mesh.first_average(&planes, &mesh.chunk_border(), &mut in_place);
         let crossing = (0..n)
             .filter(|&v| {
                 let chunk = v / VERTEX_CHUNK;
