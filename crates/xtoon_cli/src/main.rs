@@ -802,10 +802,17 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
     release_free_memory();
 
     // Saliency needs the mean curvature, so curvature is computed either way. The CSV holds
-    // no principal directions, so they are not computed; the columns stay per surface
-    // vertex and rows are mapped to file vertices as they are written.
+    // no principal directions, so they are not computed.
+    let (surface_vertices, dropped_faces) = (surface.vertex_count(), surface.dropped_face_count());
+    let wants_saliency = args.attributes.contains(GeometryNeeds::SALIENCY);
     let start = Instant::now();
-    let mut curvature = surface.curvature_values(args.method);
+    let (mut curvature, surface) = if wants_saliency {
+        (surface.curvature_values(args.method), Some(surface))
+    } else {
+        // Nothing else is read from the surface: it is freed as the estimate goes, and the
+        // values come per file vertex.
+        (surface.into_curvature_values(args.method), None)
+    };
     timings.curvature = start.elapsed().as_secs_f64();
     release_free_memory();
 
@@ -817,7 +824,7 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
                 columns.push(("k1", std::mem::take(&mut curvature.k1)));
                 columns.push(("k2", std::mem::take(&mut curvature.k2)));
                 // Saliency, after this arm, still reads the mean.
-                let mean = if args.attributes.contains(GeometryNeeds::SALIENCY) {
+                let mean = if wants_saliency {
                     curvature.mean.clone()
                 } else {
                     std::mem::take(&mut curvature.mean)
@@ -826,6 +833,9 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
                 columns.push(("gauss", std::mem::take(&mut curvature.gauss)));
             }
             Quantity::Saliency => {
+                let Some(surface) = &surface else {
+                    unreachable!("the surface is kept when saliency is asked for")
+                };
                 let options = SaliencyOptions {
                     mode: args.saliency_mode,
                     normalization: args.saliency_normalization,
@@ -833,7 +843,7 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
                 };
                 let start = Instant::now();
                 let saliency =
-                    mesh_saliency(&surface, &curvature.mean, &options).map_err(|source| {
+                    mesh_saliency(surface, &curvature.mean, &options).map_err(|source| {
                         CliError::Saliency {
                             path: args.mesh.clone(),
                             source,
@@ -845,20 +855,21 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
         }
     }
 
-    write_csv(&args.out, &columns, surface.original_to_surface()).map_err(|source| {
-        CliError::Write {
-            path: args.out.clone(),
-            source,
-        }
+    // Columns per surface vertex are written through the vertex map; those of
+    // `into_curvature_values` are per file vertex already.
+    let rows = surface.as_ref().map(SurfaceMesh::original_to_surface);
+    write_csv(&args.out, &columns, rows, vertex_count).map_err(|source| CliError::Write {
+        path: args.out.clone(),
+        source,
     })?;
 
     eprintln!(
         "xtoon: {}: {} vertices ({} after welding), {} triangles ({} degenerate skipped), {} curvature -> {}",
         args.mesh.display(),
         vertex_count,
-        surface.vertex_count(),
+        surface_vertices,
         triangle_count,
-        surface.dropped_face_count(),
+        dropped_faces,
         args.method.name(),
         args.out.display(),
     );
@@ -868,22 +879,28 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Writes the header and one row per file vertex, `rows[i]` being the surface vertex of file
-/// vertex i whose values (`columns`, per surface vertex) it holds. `{}` prints the shortest
-/// decimal that reads back as the same `f32`.
-fn write_csv(path: &Path, columns: &[(&str, Vec<f32>)], rows: &[u32]) -> std::io::Result<()> {
+/// Writes the header and one row per file vertex (`file_vertices` of them). With `rows`, file
+/// vertex i's values are at `rows[i]` of `columns` (per surface vertex); without, at i.
+/// `{}` prints the shortest decimal that reads back as the same `f32`.
+fn write_csv(
+    path: &Path,
+    columns: &[(&str, Vec<f32>)],
+    rows: Option<&[u32]>,
+    file_vertices: usize,
+) -> std::io::Result<()> {
     let mut out = BufWriter::new(File::create(path)?);
     let header: Vec<&str> = columns.iter().map(|(name, _)| *name).collect();
     writeln!(out, "{}", header.join(","))?;
     let mut line = String::new();
-    for &row in rows {
+    for vertex in 0..file_vertices {
+        let row = rows.map_or(vertex, |rows| rows[vertex] as usize);
         line.clear();
         for (i, (_, values)) in columns.iter().enumerate() {
             if i > 0 {
                 line.push(',');
             }
             // Infallible: writing to a String.
-            let _ = write!(line, "{}", values[row as usize]);
+            let _ = write!(line, "{}", values[row]);
         }
         line.push('\n');
         out.write_all(line.as_bytes())?;

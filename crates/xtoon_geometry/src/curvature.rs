@@ -237,6 +237,43 @@ impl SurfaceMesh {
         self.curvature_with(method, false)
     }
 
+    /// [`SurfaceMesh::curvature_values`] per *input* vertex (what
+    /// [`scatter`](SurfaceMesh::scatter) makes of each column), for a caller that needs
+    /// nothing else from the surface. It is consumed, and freed as the estimate stops
+    /// reading it: the default estimator reads the faces only until its raw tensors are
+    /// fitted (24 bytes per vertex), and nothing of the surface but its vertex map once its
+    /// last pass is done, so neither is held while the values are split into columns and
+    /// scattered. Every value is bit-identical to scattering those of `curvature_values`.
+    pub fn into_curvature_values(mut self, method: CurvatureMethod) -> Curvature {
+        let (values, map) = if method == CurvatureMethod::Smoothed {
+            let (normals, mut tensors) = self.smoothed_raw_tensors();
+            // The areas are cached by now; the last passes read them, the rings and the
+            // positions, and no face.
+            self.point_areas();
+            self.release_faces();
+            self.smoothed_values(normals, &mut tensors);
+            let map = std::mem::take(&mut self.original_to_surface);
+            drop(self);
+            let values = Curvature::from_packed_values(&tensors);
+            drop(tensors);
+            (values, map)
+        } else {
+            (
+                self.curvature_values(method),
+                std::mem::take(&mut self.original_to_surface),
+            )
+        };
+        let scattered = |column: Vec<f32>| par_map(map.len(), |i| column[map[i] as usize]);
+        Curvature {
+            k1: scattered(values.k1),
+            k2: scattered(values.k2),
+            mean: scattered(values.mean),
+            gauss: scattered(values.gauss),
+            dir1: Vec::new(),
+            dir2: Vec::new(),
+        }
+    }
+
     fn curvature_with(&self, method: CurvatureMethod, directions: bool) -> Curvature {
         match method {
             CurvatureMethod::Rusinkiewicz => {
@@ -315,41 +352,68 @@ impl SurfaceMesh {
     /// error (16 % with it). Shares blend linearly between the thresholds ([`TWICING_FULL`],
     /// [`TWICING_NONE`], [`SCATTER`], [`NOISE`]).
     fn smoothed_curvature(&self, directions: bool) -> Curvature {
-        let n = self.vertex_count();
-        // The face-averaged normals are only the refinement's input, which refines them in
-        // place (a copy where they are cached): no second array of normals is held.
-        // One array of tensor slots for the whole estimate: the refinement's scratch, then
-        // the raw tensors, their averages and, in place, the output values.
-        let mut tensors = vec![[0.0f32; 6]; n];
-        let normals = self.refined_normals(self.face_averaged_normals(), &mut tensors);
+        let (normals, mut tensors) = self.smoothed_raw_tensors();
+        if !directions {
+            self.smoothed_values(normals, &mut tensors);
+            return Curvature::from_packed_values(&tensors);
+        }
         let planes = TangentPlanes {
             normals: &normals,
             areas: self.point_areas(),
         };
+        let (_, second, deep) = self.smoothed_averages(&planes, &mut tensors);
+        Curvature::from_fn(self.vertex_count(), self.scale, true, |v| {
+            self.last_pass(&planes, v, |j| &tensors[j], &second, deep.as_ref())
+        })
+    }
+
+    /// The default estimator's refined normals and raw world tensors: all of it that reads
+    /// the faces. One array of tensor slots serves the whole estimate: the refinement's
+    /// scratch, then the raw tensors, their averages and, without directions, the values.
+    fn smoothed_raw_tensors(&self) -> (Vec<Vec3>, Vec<Packed>) {
+        let mut tensors = vec![[0.0f32; 6]; self.vertex_count()];
+        // The face-averaged normals are only the refinement's input, which refines them in
+        // place (a copy where they are cached): no second array of normals is held.
+        let normals = self.refined_normals(self.face_averaged_normals(), &mut tensors);
         self.raw_world_tensors(&normals, &mut tensors);
+        (normals, tensors)
+    }
+
+    /// The default's averages: the raw `tensors` replaced by their first average
+    /// ([`first_average`](Self::first_average)), and the [`chunk_border`](Self::chunk_border),
+    /// the second-average shares and the deeper averages where noise needs them
+    /// ([`noise_averages`](Self::noise_averages)).
+    fn smoothed_averages(
+        &self,
+        planes: &TangentPlanes,
+        tensors: &mut [Packed],
+    ) -> (Vec<u32>, Vec<f32>, Option<NoiseAverages>) {
         let border = self.chunk_border();
-        let second = self.first_average(&planes, &border, &mut tensors);
+        let second = self.first_average(planes, &border, tensors);
         // Where noise leaves even two averages rough, those vertices read a deeper average.
-        let deep = self.noise_averages(&planes, &tensors, &second);
-        // The second and last pass goes straight to principal curvatures; where the first
-        // average is as good as it gets (irregular tessellations) it averages no further.
-        if directions {
-            return Curvature::from_fn(n, self.scale, true, |v| {
-                self.last_pass(&planes, v, |j| &tensors[j], &second, deep.as_ref())
-            });
-        }
-        // Without directions the four values fit in a tensor's slot, so the last pass, too,
-        // overwrites its input: the columns are then split off once the normals are gone.
+        let deep = self.noise_averages(planes, tensors, &second);
+        (border, second, deep)
+    }
+
+    /// From the raw `tensors` to each vertex's `[k1, k2, H, K, 0, 0]` in its slot
+    /// ([`output_values`]). The second and last pass goes straight to principal curvatures;
+    /// where the first average is as good as it gets (irregular tessellations) it averages no
+    /// further. The values fit in a tensor's slot, so the last pass, too, overwrites its
+    /// input.
+    fn smoothed_values(&self, normals: Vec<Vec3>, tensors: &mut [Packed]) {
+        let planes = TangentPlanes {
+            normals: &normals,
+            areas: self.point_areas(),
+        };
+        let (border, second, deep) = self.smoothed_averages(&planes, tensors);
         let inverse_scale = 1.0 / self.scale;
-        let mut unused = vec![(); n];
-        self.update_in_place(&border, &mut tensors, &mut unused, |v, before, ()| {
+        let mut unused = vec![(); tensors.len()];
+        self.update_in_place(&border, tensors, &mut unused, |v, before, ()| {
             let (k1, k2, _, _) =
                 self.last_pass(&planes, v, |j| before.get(j), &second, deep.as_ref());
             let [k1, k2, mean, gauss] = output_values(k1, k2, inverse_scale);
             [k1, k2, mean, gauss, 0.0, 0.0]
         });
-        drop((deep, second, normals));
-        Curvature::from_packed_values(&tensors)
     }
 
     /// The default estimator's last step at `v`, reading the first averages K(T) through
@@ -1688,6 +1752,51 @@ mod tests {
             assert_eq!(values.mean, full.mean, "{method:?} mean");
             assert_eq!(values.gauss, full.gauss, "{method:?} gauss");
             assert!(values.dir1.is_empty() && values.dir2.is_empty());
+        }
+    }
+
+    /// [`SurfaceMesh::into_curvature_values`] frees the surface as it goes; its values must
+    /// be those of [`SurfaceMesh::curvature_values`], scattered to the input vertices, bit for
+    /// bit, for every method. The input is a triangle soup (three input vertices per face,
+    /// welded back into a jittered torus of several chunks), so that the scatter maps
+    /// several input vertices to each surface vertex.
+    #[test]
+    fn consumed_surface_gives_the_scattered_values() {
+        let torus = tessellate(
+            Surface::Torus {
+                major: 1.0,
+                minor: 0.4,
+            },
+            384,
+            192,
+            Tessellation::Jittered { amount: 0.5 },
+            7,
+        );
+        let soup: Vec<Vec3> = torus
+            .indices
+            .iter()
+            .map(|&i| torus.positions[i as usize])
+            .collect();
+        let corners: Vec<u32> = (0..soup.len() as u32).collect();
+        let mesh = SurfaceMesh::new(&soup, &corners).expect("torus");
+        assert!(mesh.vertex_count() > 2 * VERTEX_CHUNK);
+        assert_eq!(mesh.original_vertex_count(), soup.len());
+        for method in CurvatureMethod::ALL {
+            let expected = mesh.curvature_values(method);
+            let consumed = mesh.clone().into_curvature_values(method);
+            assert_eq!(consumed.k1, mesh.scatter(&expected.k1), "{method:?} k1");
+            assert_eq!(consumed.k2, mesh.scatter(&expected.k2), "{method:?} k2");
+            assert_eq!(
+                consumed.mean,
+                mesh.scatter(&expected.mean),
+                "{method:?} mean"
+            );
+            assert_eq!(
+                consumed.gauss,
+                mesh.scatter(&expected.gauss),
+                "{method:?} gauss"
+            );
+            assert!(consumed.dir1.is_empty() && consumed.dir2.is_empty());
         }
     }
 }

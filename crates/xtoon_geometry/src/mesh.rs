@@ -305,6 +305,18 @@ impl SurfaceMesh {
         mesh
     }
 
+    /// Frees the faces and what indexes them, for a consuming estimate that reads only the
+    /// rings, positions and point areas from here on. The surface is then unfit for anything
+    /// else; nothing outside such an estimate ever sees it.
+    pub(crate) fn release_faces(&mut self) {
+        self.faces = Vec::new();
+        self.spanning_faces = Vec::new();
+        self.spanning_offsets.fill(0);
+        self.chunk_face_offsets.fill(0);
+        self.incidence = OnceLock::new();
+        self.normals = OnceLock::new();
+    }
+
     /// A copy without the cached normals and areas, so that timing a method includes them.
     #[doc(hidden)]
     pub fn clone_topology(&self) -> Self {
