@@ -352,7 +352,10 @@ mod obj {
     use glam::Vec3;
     use std::io::BufRead;
 
-    /// Reads the file line by line, holding one line of its text at a time.
+    /// Reads the file line by line, holding one line of its text at a time. Records are split
+    /// into tokens at ASCII whitespace as bytes; only a number's or an index's token is read
+    /// as text, so bytes that are not UTF-8 (in comments, names) cost nothing and reject no
+    /// file, and in a number they fail to parse.
     pub(super) fn parse(
         ctx: &Ctx<'_>,
         mut file: impl BufRead,
@@ -360,7 +363,7 @@ mod obj {
         let mut mesh = LoadedMesh::default();
         let mut polygon: Vec<u32> = Vec::new();
         let mut raw = Vec::new();
-        let mut logical_line = String::new();
+        let mut logical_line = Vec::new();
         let (mut line_number, mut first_line_number) = (0, 0);
         loop {
             raw.clear();
@@ -376,22 +379,19 @@ mod obj {
             line_number += 1;
             let line = raw.strip_suffix(b"\n").unwrap_or(&raw);
             let line = line.strip_suffix(b"\r").unwrap_or(line);
-            // Lossy: non-UTF-8 bytes in comments or names must not reject the file; in a
-            // number they become U+FFFD and fail to parse.
-            let text = String::from_utf8_lossy(line);
             if logical_line.is_empty() {
                 first_line_number = line_number;
             }
             // A trailing backslash continues the record on the next line.
-            if let Some(continued) = text.strip_suffix('\\') {
-                logical_line.push_str(continued);
-                logical_line.push(' ');
+            if let Some(continued) = line.strip_suffix(b"\\") {
+                logical_line.extend_from_slice(continued);
+                logical_line.push(b' ');
                 continue;
             }
             if logical_line.is_empty() {
-                record(ctx, &text, line_number, &mut mesh, &mut polygon)?;
+                record(ctx, line, line_number, &mut mesh, &mut polygon)?;
             } else {
-                logical_line.push_str(&text);
+                logical_line.extend_from_slice(line);
                 record(
                     ctx,
                     &logical_line,
@@ -416,17 +416,20 @@ mod obj {
 
     fn record(
         ctx: &Ctx<'_>,
-        line: &str,
+        line: &[u8],
         line_number: usize,
         mesh: &mut LoadedMesh,
         polygon: &mut Vec<u32>,
     ) -> Result<(), MeshLoadError> {
         let line = line
-            .split_once('#')
-            .map_or(line, |(before, _comment)| before);
-        let mut tokens = line.split_whitespace();
+            .iter()
+            .position(|&b| b == b'#')
+            .map_or(line, |comment| &line[..comment]);
+        let mut tokens = line
+            .split(u8::is_ascii_whitespace)
+            .filter(|token| !token.is_empty());
         match tokens.next() {
-            Some("v") => {
+            Some(b"v") => {
                 let mut xyz = [0.0f32; 3];
                 for (axis, value) in xyz.iter_mut().enumerate() {
                     let token = tokens.next().ok_or_else(|| {
@@ -434,16 +437,17 @@ mod obj {
                             "line {line_number}: vertex has {axis} coordinates, expected 3"
                         ))
                     })?;
-                    *value = token.parse().map_err(|_| {
+                    *value = parsed(token).ok_or_else(|| {
                         ctx.parse_error(format!(
-                            "line {line_number}: vertex coordinate {token:?} is not a number"
+                            "line {line_number}: vertex coordinate {:?} is not a number",
+                            String::from_utf8_lossy(token)
                         ))
                     })?;
                 }
                 // Extra values (w, or r g b vertex colours) are not geometry.
                 mesh.positions.push(Vec3::from_array(xyz));
             }
-            Some("f") => {
+            Some(b"f") => {
                 polygon.clear();
                 for token in tokens {
                     polygon.push(vertex_reference(
@@ -467,19 +471,25 @@ mod obj {
         Ok(())
     }
 
+    /// A token read as a number, if it is one.
+    fn parsed<T: std::str::FromStr>(token: &[u8]) -> Option<T> {
+        std::str::from_utf8(token).ok()?.parse().ok()
+    }
+
     /// Resolves one `v`, `v/vt`, `v//vn` or `v/vt/vn` reference to a 0-based position index.
     /// Positive indices may point forward (checked once the whole file is read); negative ones
     /// count back from the vertices read so far.
     fn vertex_reference(
         ctx: &Ctx<'_>,
-        token: &str,
+        token: &[u8],
         line_number: usize,
         vertices_so_far: usize,
     ) -> Result<u32, MeshLoadError> {
-        let position_part = token.split('/').next().unwrap_or(token);
-        let value: i64 = position_part.parse().map_err(|_| {
+        let position_part = token.split(|&b| b == b'/').next().unwrap_or(token);
+        let value: i64 = parsed(position_part).ok_or_else(|| {
             ctx.parse_error(format!(
-                "line {line_number}: face vertex {token:?} is not an index"
+                "line {line_number}: face vertex {:?} is not an index",
+                String::from_utf8_lossy(token)
             ))
         })?;
         let resolved = match value {
