@@ -824,8 +824,8 @@ impl SurfaceMesh {
         self.normal_tilt(v, &Frame::new(own), normal)
     }
 
-    /// The tangent vector δ that levels `v`'s plane (`frame`, on the face-averaged
-    /// `normals`) against its 1-ring ([`refined_normals`](Self::refined_normals)), and
+    /// The tangent vector δ that levels `v`'s plane (`frame`, with every vertex's normal as
+    /// `normal` gives it: face-averaged, or the first fit's) against its 1-ring ([`refined_normals`](Self::refined_normals)), and
     /// `|δ| / (h·|S|)`, h being the ring's RMS edge length; zero where the ring does not
     /// span the plane.
     ///
