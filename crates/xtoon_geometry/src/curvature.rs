@@ -1609,6 +1609,21 @@ mod tests {
     use super::*;
     use crate::shapes::{Surface, Tessellation, tessellate};
 
+    /// A jittered torus of 73,728 vertices: several [`VERTEX_CHUNK`]s, with the ragged chunk
+    /// borders the spatial order leaves on a jittered mesh.
+    fn torus_of_several_chunks() -> crate::shapes::TestSurface {
+        tessellate(
+            Surface::Torus {
+                major: 1.0,
+                minor: 0.4,
+            },
+            384,
+            192,
+            Tessellation::Jittered { amount: 0.5 },
+            7,
+        )
+    }
+
     /// The default estimator's refined normals and raw world tensors.
     fn refined_and_raw(mesh: &SurfaceMesh) -> (Vec<Vec3>, Vec<Packed>) {
         let mut tensors = vec![[0.0f32; 6]; mesh.vertex_count()];
@@ -1680,17 +1695,7 @@ mod tests {
     /// copy of the raw tensors gives, bit for bit.
     #[test]
     fn first_average_in_place_matches_averaging_a_copy() {
-        // Jittered, so that the spatial order leaves ragged chunk borders.
-        let torus = tessellate(
-            Surface::Torus {
-                major: 1.0,
-                minor: 0.4,
-            },
-            384,
-            192,
-            Tessellation::Jittered { amount: 0.5 },
-            7,
-        );
+        let torus = torus_of_several_chunks();
         let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
         let n = mesh.vertex_count();
         assert!(n > 2 * VERTEX_CHUNK, "{n} vertices: several chunks");
@@ -1725,16 +1730,7 @@ mod tests {
     /// deeper average).
     #[test]
     fn values_alone_match_the_full_estimate() {
-        let mut torus = tessellate(
-            Surface::Torus {
-                major: 1.0,
-                minor: 0.4,
-            },
-            384,
-            192,
-            Tessellation::Jittered { amount: 0.5 },
-            7,
-        );
+        let mut torus = torus_of_several_chunks();
         let h = torus.mean_edge_length() as f32;
         for (i, (p, n)) in torus.positions.iter_mut().zip(&torus.normals).enumerate() {
             if p.x > 0.8 && p.y.abs() < 0.4 {
@@ -1762,16 +1758,7 @@ mod tests {
     /// several input vertices to each surface vertex.
     #[test]
     fn consumed_surface_gives_the_scattered_values() {
-        let torus = tessellate(
-            Surface::Torus {
-                major: 1.0,
-                minor: 0.4,
-            },
-            384,
-            192,
-            Tessellation::Jittered { amount: 0.5 },
-            7,
-        );
+        let torus = torus_of_several_chunks();
         let soup: Vec<Vec3> = torus
             .indices
             .iter()

@@ -362,6 +362,8 @@ mod obj {
     ) -> Result<LoadedMesh, MeshLoadError> {
         let mut mesh = LoadedMesh::default();
         let mut polygon: Vec<u32> = Vec::new();
+        let mut parse_record =
+            |line: &[u8], number: usize| record(ctx, line, number, &mut mesh, &mut polygon);
         let mut raw = Vec::new();
         let mut logical_line = Vec::new();
         let (mut line_number, mut first_line_number) = (0, 0);
@@ -389,27 +391,15 @@ mod obj {
                 continue;
             }
             if logical_line.is_empty() {
-                record(ctx, line, line_number, &mut mesh, &mut polygon)?;
+                parse_record(line, line_number)?;
             } else {
                 logical_line.extend_from_slice(line);
-                record(
-                    ctx,
-                    &logical_line,
-                    first_line_number,
-                    &mut mesh,
-                    &mut polygon,
-                )?;
+                parse_record(&logical_line, first_line_number)?;
                 logical_line.clear();
             }
         }
         if !logical_line.is_empty() {
-            record(
-                ctx,
-                &logical_line,
-                first_line_number,
-                &mut mesh,
-                &mut polygon,
-            )?;
+            parse_record(&logical_line, first_line_number)?;
         }
         Ok(mesh)
     }
