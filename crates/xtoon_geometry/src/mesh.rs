@@ -1134,50 +1134,42 @@ impl SurfaceMesh {
         let mut neighbors = vec![0u32; 6 * n];
         let mut total = 0;
         let chunks = n.div_ceil(VERTEX_CHUNK).max(1);
-        let wave = 2 * rayon::current_num_threads().max(1);
-        let scratch = std::sync::Mutex::new(Vec::<RingScratch>::new());
-        let mut rings: Vec<Vec<u32>> = Vec::new();
+        let wave = (2 * rayon::current_num_threads()).clamp(1, chunks);
+        // One chunk's scratch and ring per slot of a wave, reused by every wave.
+        let mut slots: Vec<(RingScratch, Vec<u32>)> = Vec::new();
+        slots.resize_with(wave, Default::default);
         for first in (0..chunks).step_by(wave) {
             let last = (first + wave).min(chunks);
             let vertices = first * VERTEX_CHUNK..(last * VERTEX_CHUNK).min(n);
-            rings.resize_with(last - first, Vec::new);
-            let work = rings
-                .iter_mut()
-                .zip(offsets[vertices.start + 1..=vertices.end].chunks_mut(VERTEX_CHUNK))
-                .zip(boundary[vertices.clone()].chunks_mut(VERTEX_CHUNK))
-                .enumerate();
-            let run = |k: usize, ring_out: &mut Vec<u32>, ends: &mut [u32], flags: &mut [bool]| {
-                let mut own = lock(&scratch).pop().unwrap_or_default();
-                build(&mut own, ring_out, first + k, ends, flags);
-                lock(&scratch).push(own);
-            };
-            if chunks > 1 {
-                work.collect::<Vec<_>>()
-                    .into_par_iter()
-                    .for_each(|(k, ((ring_out, ends), flags))| run(k, ring_out, ends, flags));
-            } else {
-                work.for_each(|(k, ((ring_out, ends), flags))| run(k, ring_out, ends, flags));
-            }
+            let slots = &mut slots[..last - first];
+            slots
+                .par_iter_mut()
+                .zip(offsets[vertices.start + 1..=vertices.end].par_chunks_mut(VERTEX_CHUNK))
+                .zip(boundary[vertices.clone()].par_chunks_mut(VERTEX_CHUNK))
+                .enumerate()
+                .for_each(|(k, (((scratch, ring_out), ends), flags))| {
+                    build(scratch, ring_out, first + k, ends, flags);
+                });
             // The wave's rings appended in chunk order, each chunk copying its own and
             // shifting its ends in parallel.
-            let wave_len: usize = rings.iter().map(Vec::len).sum();
+            let wave_len: usize = slots.iter().map(|(_, ring)| ring.len()).sum();
             if neighbors.len() < total + wave_len {
                 neighbors.resize(total + wave_len, 0);
             }
-            let mut destinations = Vec::with_capacity(rings.len());
+            let mut destinations = Vec::with_capacity(slots.len());
             let (mut rest, mut base) = (&mut neighbors[total..], total as u32);
-            for ring in &rings {
+            for (_, ring) in slots.iter() {
                 let (destination, tail) = std::mem::take(&mut rest).split_at_mut(ring.len());
                 destinations.push((destination, base));
                 base += ring.len() as u32;
                 rest = tail;
             }
             total += wave_len;
-            rings
+            slots
                 .par_iter()
                 .zip(destinations)
                 .zip(offsets[vertices.start + 1..=vertices.end].par_chunks_mut(VERTEX_CHUNK))
-                .for_each(|((ring, (destination, base)), ends)| {
+                .for_each(|(((_, ring), (destination, base)), ends)| {
                     destination.copy_from_slice(ring);
                     for end in ends {
                         *end += base;
@@ -1190,13 +1182,6 @@ impl SurfaceMesh {
         self.neighbors = neighbors;
         self.boundary = boundary;
     }
-}
-
-/// The guarded value, also after a panic elsewhere (the buffers stay valid).
-fn lock<T>(mutex: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    mutex
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// Reusable buffers for [`SurfaceMesh::build_rings`]: a chunk's per-vertex candidate
