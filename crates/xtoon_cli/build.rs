@@ -11,5 +11,10 @@ fn main() {
     // RELR 88 KB. Older GNU linkers warn about the unknown `-z` keyword and ignore it.
     if os == "linux" && env == "gnu" {
         println!("cargo:rustc-link-arg-bins=-Wl,-z,pack-relative-relocs");
+        // Bevy's ~700 type-registration constructors (`inventory`, run before `main`) are
+        // placed in `.text.startup`; kept as one output section they are contiguous instead
+        // of spread over the 53 MB of code, where each mapped a 64 KiB fault-around window:
+        // 12 MB of `xtoon analyze`'s resident code before, 6 MB after.
+        println!("cargo:rustc-link-arg-bins=-Wl,-z,keep-text-section-prefix");
     }
 }
