@@ -27,7 +27,7 @@ use xtoon_dev::showcase::parse_size;
 use xtoon_geometry::io::{MeshLoadError, load_mesh};
 use xtoon_geometry::{
     CurvatureMethod, GeometryError, GeometryNeeds, Quantity, SaliencyError, SaliencyMode,
-    SaliencyNormalization, SaliencyOptions, SurfaceMesh, mesh_saliency,
+    SaliencyNormalization, SaliencyOptions, SurfaceMesh, WeldOptions, mesh_saliency,
 };
 
 // Usage lines are written out rather than generated: the mandatory arguments are optional
@@ -787,18 +787,17 @@ fn analyze(args: &Analysis) -> Result<(), CliError> {
     let loaded = load_mesh(&args.mesh)?;
     timings.load = start.elapsed().as_secs_f64();
 
-    let start = Instant::now();
-    let surface = SurfaceMesh::new(&loaded.positions, &loaded.indices).map_err(|source| {
-        CliError::Geometry {
-            path: args.mesh.clone(),
-            source,
-        }
-    })?;
-    timings.weld = start.elapsed().as_secs_f64();
-    // Only the surface is needed from here on: the input's memory goes back before the
-    // estimator allocates its own.
+    // The weld frees the input's buffers as it goes: only the surface is needed from here
+    // on, and the input is not held beside its topology.
     let (vertex_count, triangle_count) = (loaded.vertex_count(), loaded.triangle_count());
-    drop(loaded);
+    let start = Instant::now();
+    let surface =
+        SurfaceMesh::from_buffers(loaded.positions, loaded.indices, WeldOptions::default())
+            .map_err(|source| CliError::Geometry {
+                path: args.mesh.clone(),
+                source,
+            })?;
+    timings.weld = start.elapsed().as_secs_f64();
     release_free_memory();
 
     // Saliency needs the mean curvature, so curvature is computed either way. The CSV holds

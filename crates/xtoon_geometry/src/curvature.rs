@@ -240,17 +240,22 @@ impl SurfaceMesh {
     /// [`SurfaceMesh::curvature_values`] per *input* vertex (what
     /// [`scatter`](SurfaceMesh::scatter) makes of each column), for a caller that needs
     /// nothing else from the surface. It is consumed, and freed as the estimate stops
-    /// reading it: the default estimator reads the faces only until its raw tensors are
-    /// fitted (24 bytes per vertex), and nothing of the surface but its vertex map once its
-    /// last pass is done, so neither is held while the values are split into columns and
+    /// reading it: the default estimator frees the face list first (24 bytes per vertex) and
+    /// reads the faces back from the rings (1 byte per ring entry, 6 per vertex) until its
+    /// raw tensors are fitted, and holds nothing of the surface but its vertex map once its
+    /// last pass is done, so none of it is held while the values are split into columns and
     /// scattered. Every value is bit-identical to scattering those of `curvature_values`.
     pub fn into_curvature_values(mut self, method: CurvatureMethod) -> Curvature {
         let (values, map) = if method == CurvatureMethod::Smoothed {
-            let (normals, mut tensors) = self.smoothed_raw_tensors();
+            // The metric reads the face list; the raw tensors' fit reads the faces back from
+            // the rings, so the list is not held beside the tensors.
+            let face_averaged = self.face_averaged_normals().into_owned();
+            self.read_faces_from_rings();
+            let (normals, mut tensors) = self.smoothed_raw_tensors_from(Cow::Owned(face_averaged));
             // The areas are cached by now; the last passes read them, the rings and the
             // positions, and no face.
             self.point_areas();
-            self.release_faces();
+            self.release_fan_faces();
             self.smoothed_values(normals, &mut tensors);
             let map = std::mem::take(&mut self.original_to_surface);
             drop(self);
@@ -297,11 +302,7 @@ impl SurfaceMesh {
             .zip(self.faces.par_chunks(BATCH))
             .with_min_len(PARALLEL_MIN / BATCH)
             .for_each(|(out, faces)| {
-                let mut batch = [&faces[0]; BATCH];
-                for (slot, face) in batch.iter_mut().zip(faces) {
-                    *slot = face;
-                }
-                let fitted = self.fit_faces(&batch[..faces.len()], normals).lanes();
+                let fitted = self.fit_faces(faces, normals).lanes();
                 out.copy_from_slice(&fitted[..out.len()]);
             });
         fits
@@ -371,10 +372,19 @@ impl SurfaceMesh {
     /// the faces. One array of tensor slots serves the whole estimate: the refinement's
     /// scratch, then the raw tensors, their averages and, without directions, the values.
     fn smoothed_raw_tensors(&self) -> (Vec<Vec3>, Vec<Packed>) {
+        self.smoothed_raw_tensors_from(self.face_averaged_normals())
+    }
+
+    /// [`smoothed_raw_tensors`](Self::smoothed_raw_tensors) from the `face_averaged`
+    /// normals.
+    fn smoothed_raw_tensors_from(
+        &self,
+        face_averaged: Cow<'_, [Vec3]>,
+    ) -> (Vec<Vec3>, Vec<Packed>) {
         let mut tensors = vec![[0.0f32; 6]; self.vertex_count()];
         // The face-averaged normals are only the refinement's input, which refines them in
         // place (a copy where they are cached): no second array of normals is held.
-        let normals = self.refined_normals(self.face_averaged_normals(), &mut tensors);
+        let normals = self.refined_normals(face_averaged, &mut tensors);
         self.raw_world_tensors(&normals, &mut tensors);
         (normals, tensors)
     }
@@ -912,7 +922,7 @@ impl SurfaceMesh {
     /// vertex's plane ([`Transport`]'s correction, applied per corner since the receiving
     /// normal is known), into `raw` (one slot per vertex, every slot written).
     ///
-    /// Face-major within chunks of vertices ([`SurfaceMesh::chunk_faces`]), so no
+    /// Face-major within chunks of vertices ([`SurfaceMesh::for_each_chunk_face`]), so no
     /// per-face array is written: a chunk fits every face that touches it and adds it to
     /// those of its corners the chunk owns. Faces spanning two chunks are fitted by both;
     /// chunks are large and the vertices are in a spatial order, so that is a few per cent
@@ -930,16 +940,16 @@ impl SurfaceMesh {
                 // time when measured).
                 sums.clear();
                 sums.resize(packed.len(), [0.0; 8]);
-                let mut batch: [&[u32; 3]; BATCH] = [&[0; 3]; BATCH];
+                let mut batch = [[0u32; 3]; BATCH];
                 let mut len = 0;
-                for face in self.chunk_faces(chunk) {
+                self.for_each_chunk_face(chunk, |face| {
                     batch[len] = face;
                     len += 1;
                     if len == BATCH {
                         self.accumulate_face_batch(&batch, normals, &owned, sums);
                         len = 0;
                     }
-                }
+                });
                 if len > 0 {
                     self.accumulate_face_batch(&batch[..len], normals, &owned, sums);
                 }

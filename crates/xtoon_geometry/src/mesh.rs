@@ -76,10 +76,11 @@ impl Default for WeldOptions {
 ///
 /// From 32,768 vertices on, surface vertices are numbered in a spatial (Morton) order of
 /// their positions, whatever the input's order: estimators then read neighbouring data from
-/// neighbouring memory, and the same geometry gives the same surface (and, with the faces in
-/// the same order, the same bits) in any vertex order. Smaller meshes, which fit in cache anyway, keep the input order (each
-/// welded cluster at its first vertex). Faces are grouped by the vertex chunk of their lowest
-/// corner, in input order within a chunk.
+/// neighbouring memory, and the same geometry gives the same surface (and the same bits) in
+/// any vertex order. Smaller meshes, which fit in cache anyway, keep the input order (each
+/// welded cluster at its first vertex). Each face starts at its lowest corner, in its input
+/// winding, and the faces are sorted by their corners ([`faces`](Self::faces)), so the order
+/// of the input's triangles does not matter either.
 /// Unreferenced (isolated) vertices are kept; they get a
 /// zero normal, zero area and zero curvature. All per-vertex data is indexed by *surface
 /// vertex*; use [`SurfaceMesh::scatter`] to get per-original-vertex values.
@@ -95,8 +96,8 @@ pub struct SurfaceMesh {
     pub(crate) inverse_scale_f32: f32,
     /// [`normalized_positions`](Self::normalized_positions), built on first use.
     pub(crate) normalized: OnceLock<Vec<DVec3>>,
-    /// Grouped by the [`VERTEX_CHUNK`] of their lowest corner, in input order within a chunk,
-    /// each in its input winding.
+    /// In canonical order ([`canonical_order`]): each from its lowest corner in its input
+    /// winding, sorted by corners, so grouped by the [`VERTEX_CHUNK`] of their lowest corner.
     pub(crate) faces: Vec<[u32; 3]>,
     pub(crate) original_to_surface: Vec<u32>,
     pub(crate) center: DVec3,
@@ -122,7 +123,34 @@ pub struct SurfaceMesh {
     /// ones and need not keep them ([`SurfaceMesh::face_averaged_normals`]).
     pub(crate) normals: OnceLock<Vec<Vec3>>,
     pub(crate) point_areas: OnceLock<Vec<f64>>,
+    /// The faces read back from the rings, once a consuming estimate has freed `faces`
+    /// ([`SurfaceMesh::read_faces_from_rings`]).
+    pub(crate) fan_faces: Option<FanFaces>,
 }
+
+/// A surface's faces read back from its rings, for a consuming estimate that frees the face
+/// list (12 bytes per face, 24 per vertex of a closed surface) and keeps 1 byte per ring entry
+/// instead. The face `[v, a, b]` (canonical, [`canonical_order`]) is read from the ring of its
+/// lowest corner `v`: `a`'s entry there holds the position of `b` in the same ring. That reads
+/// back every face of `v`, in canonical order, as long as no two of them share their second
+/// corner (in a consistently oriented manifold fan `a` follows `v` in one face only) and the
+/// ring has fewer than 255 entries; the faces of every other lowest corner are listed as they
+/// are.
+#[derive(Debug, Clone)]
+pub(crate) struct FanFaces {
+    /// Per ring entry (aligned with [`SurfaceMesh::neighbors`]): the ring position of the
+    /// face's third corner, or [`NO_FACE`].
+    third: Vec<u8>,
+    /// Faces whose lowest corner's faces cannot be read back, in face order, and where each
+    /// chunk's start (`chunks + 1` offsets).
+    listed: Vec<[u32; 3]>,
+    listed_offsets: Vec<u32>,
+    /// The faces of `spanning_faces`, as faces (aligned with `spanning_offsets`).
+    spanning: Vec<[u32; 3]>,
+}
+
+/// [`FanFaces::third`] of a ring entry that starts no face.
+const NO_FACE: u8 = u8::MAX;
 
 /// Vertex-to-face incidence in CSR form, each vertex's faces in increasing order.
 #[derive(Debug, Clone)]
@@ -177,7 +205,7 @@ pub(crate) struct Metric {
 /// Below this many items, rayon's scheduling costs more than it saves.
 pub(crate) const PARALLEL_MIN: usize = 4096;
 
-/// Vertices per chunk of the face-major sweeps ([`SurfaceMesh::chunk_faces`]) and of the
+/// Vertices per chunk of the face-major sweeps ([`SurfaceMesh::for_each_chunk_face`]) and of the
 /// other chunked parallel loops. Fixed, not derived from the thread count, so that the order
 /// in which every per-vertex sum is accumulated, and so every output bit, is the same on any
 /// number of threads. Large enough that the faces two chunks share (which both process) are
@@ -197,6 +225,26 @@ impl SurfaceMesh {
     pub fn with_options(
         positions: &[Vec3],
         indices: &[u32],
+        weld: WeldOptions,
+    ) -> Result<Self, GeometryError> {
+        Self::welded(Cow::Borrowed(positions), Cow::Borrowed(indices), weld)
+    }
+
+    /// Like [`SurfaceMesh::with_options`], taking the input's buffers: each is freed as
+    /// soon as the weld has read it (the positions once welded, the indices once remapped),
+    /// so they are not held beside the surface's topology (36 bytes per vertex of a closed
+    /// mesh). The same surface, bit for bit.
+    pub fn from_buffers(
+        positions: Vec<Vec3>,
+        indices: Vec<u32>,
+        weld: WeldOptions,
+    ) -> Result<Self, GeometryError> {
+        Self::welded(Cow::Owned(positions), Cow::Owned(indices), weld)
+    }
+
+    fn welded(
+        positions: Cow<'_, [Vec3]>,
+        indices: Cow<'_, [u32]>,
         weld: WeldOptions,
     ) -> Result<Self, GeometryError> {
         if !indices.len().is_multiple_of(3) {
@@ -248,17 +296,18 @@ impl SurfaceMesh {
         };
 
         let (surface_positions, original_to_surface) =
-            weld_positions(positions, center, scale, weld.relative_tolerance);
+            weld_positions(&positions, center, scale, weld.relative_tolerance);
+        drop(positions);
         let inverse_scale = 1.0 / scale;
         let faces = non_degenerate_faces(
             |v| normalized(surface_positions[v], center, inverse_scale),
             &original_to_surface,
-            indices,
+            &indices,
         );
+        let triangles = indices.len() / 3;
+        drop(indices);
         if faces.is_empty() {
-            return Err(GeometryError::AllTrianglesDegenerate {
-                triangles: indices.len() / 3,
-            });
+            return Err(GeometryError::AllTrianglesDegenerate { triangles });
         }
         Ok(Self::from_parts(
             surface_positions,
@@ -266,7 +315,7 @@ impl SurfaceMesh {
             original_to_surface,
             center,
             scale,
-            indices.len() / 3,
+            triangles,
         ))
     }
 
@@ -279,7 +328,7 @@ impl SurfaceMesh {
         input_triangles: usize,
     ) -> Self {
         let n = positions.len();
-        let faces = grouped_by_chunk(faces, n);
+        let faces = canonical_order(faces, n);
         let (chunk_face_offsets, spanning_offsets, spanning_faces) = chunk_faces(n, &faces);
         let mut mesh = Self {
             positions,
@@ -300,21 +349,106 @@ impl SurfaceMesh {
             incidence: OnceLock::new(),
             normals: OnceLock::new(),
             point_areas: OnceLock::new(),
+            fan_faces: None,
         };
         mesh.build_rings();
         mesh
     }
 
-    /// Frees the faces and what indexes them, for a consuming estimate that reads only the
-    /// rings, positions and point areas from here on. The surface is then unfit for anything
-    /// else; nothing outside such an estimate ever sees it.
-    pub(crate) fn release_faces(&mut self) {
+    /// Frees the face list for a consuming estimate, which from here on reads the faces back
+    /// from the rings ([`FanFaces`]; [`for_each_chunk_face`](Self::for_each_chunk_face) gives
+    /// the same faces in the same order). Faces by index ([`faces`](Self::faces),
+    /// [`vertex_faces`](Self::vertex_faces)) are gone: nothing outside such an estimate ever
+    /// sees the surface.
+    pub(crate) fn read_faces_from_rings(&mut self) {
+        let chunks = self.vertex_count().div_ceil(VERTEX_CHUNK).max(1);
+        let mut third = vec![NO_FACE; self.neighbors.len()];
+        let mut rings_of_chunks = Vec::with_capacity(chunks);
+        let mut rest = &mut third[..];
+        for chunk in 0..chunks {
+            let vertices = self.chunk_vertices(chunk);
+            let len = (self.neighbor_offsets[vertices.end] - self.neighbor_offsets[vertices.start])
+                as usize;
+            let (ring_entries, tail) = std::mem::take(&mut rest).split_at_mut(len);
+            rings_of_chunks.push((chunk, ring_entries));
+            rest = tail;
+        }
+        let listed_per_chunk: Vec<Vec<[u32; 3]>> = rings_of_chunks
+            .into_par_iter()
+            .map(|(chunk, third)| self.fan_faces_of_chunk(chunk, third))
+            .collect();
+        let mut listed_offsets = Vec::with_capacity(chunks + 1);
+        listed_offsets.push(0u32);
+        let mut listed = Vec::with_capacity(listed_per_chunk.iter().map(Vec::len).sum());
+        for faces in listed_per_chunk {
+            listed.extend_from_slice(&faces);
+            listed_offsets.push(listed.len() as u32);
+        }
+        let spanning = self
+            .spanning_faces
+            .iter()
+            .map(|&f| self.faces[f as usize])
+            .collect();
+        self.fan_faces = Some(FanFaces {
+            third,
+            listed,
+            listed_offsets,
+            spanning,
+        });
         self.faces = Vec::new();
         self.spanning_faces = Vec::new();
-        self.spanning_offsets.fill(0);
         self.chunk_face_offsets.fill(0);
         self.incidence = OnceLock::new();
+    }
+
+    /// Fills the [`FanFaces::third`] entries of one chunk's rings (`third`, all
+    /// [`NO_FACE`]) from its own faces; returns the faces it cannot read back.
+    fn fan_faces_of_chunk(&self, chunk: usize, third: &mut [u8]) -> Vec<[u32; 3]> {
+        let vertices = self.chunk_vertices(chunk);
+        let base = self.neighbor_offsets[vertices.start] as usize;
+        let own =
+            self.chunk_face_offsets[chunk] as usize..self.chunk_face_offsets[chunk + 1] as usize;
+        let mut listed = Vec::new();
+        // Canonical order: each lowest corner's faces are one run.
+        for run in self.faces[own].chunk_by(|a, b| a[0] == b[0]) {
+            let span = self.neighbor_span(run[0][0] as usize);
+            let ring = &self.neighbors[span.clone()];
+            let entries = &mut third[span.start - base..span.end - base];
+            let mut readable = ring.len() < usize::from(NO_FACE);
+            // Positions counted branch-free: rings are short, and a search's branches
+            // mispredict.
+            let position = |corner: u32| ring.iter().map(|&w| usize::from(w < corner)).sum();
+            for f in run {
+                let (second, third): (usize, usize) = (position(f[1]), position(f[2]));
+                readable &= ring.get(second) == Some(&f[1])
+                    && ring.get(third) == Some(&f[2])
+                    && entries[second] == NO_FACE;
+                if !readable {
+                    break;
+                }
+                entries[second] = third as u8;
+            }
+            if !readable {
+                entries.fill(NO_FACE);
+                listed.extend_from_slice(run);
+            }
+        }
+        listed
+    }
+
+    /// Frees what [`read_faces_from_rings`](Self::read_faces_from_rings) built, once the
+    /// consuming estimate reads no face any more.
+    pub(crate) fn release_fan_faces(&mut self) {
+        self.fan_faces = None;
+        self.spanning_offsets.fill(0);
         self.normals = OnceLock::new();
+    }
+
+    /// Vertex chunk `chunk`'s vertices.
+    #[inline]
+    fn chunk_vertices(&self, chunk: usize) -> std::ops::Range<usize> {
+        let start = chunk * VERTEX_CHUNK;
+        start..(start + VERTEX_CHUNK).min(self.vertex_count())
     }
 
     /// A copy without the cached normals and areas, so that timing a method includes them.
@@ -343,7 +477,7 @@ impl SurfaceMesh {
 
     /// Normals and point areas.
     ///
-    /// Face-major within vertex chunks ([`chunk_faces`](Self::chunk_faces)): each face's
+    /// Face-major within vertex chunks ([`for_each_chunk_face`](Self::for_each_chunk_face)): each face's
     /// cross product, edge lengths and corner areas are computed once per chunk instead of
     /// once per corner.
     fn compute_metric(&self) -> Metric {
@@ -364,7 +498,7 @@ impl SurfaceMesh {
                 // mapped to the shared zero page and then copied on write.
                 normals.fill(Vec3::ZERO);
                 areas.fill(0.0);
-                for face in self.chunk_faces(chunk) {
+                self.for_each_chunk_face(chunk, |face| {
                     // (Indexing, not `array::map`, which is not always inlined.)
                     let p = [
                         self.position(face[0] as usize),
@@ -391,7 +525,7 @@ impl SurfaceMesh {
                             areas[i] += corner_areas[c];
                         }
                     }
-                }
+                });
                 for normal in normals.iter_mut() {
                     *normal = normal.try_normalize().unwrap_or(Vec3::ZERO);
                 }
@@ -399,22 +533,51 @@ impl SurfaceMesh {
         metric
     }
 
-    /// Every face with a corner in vertex chunk `chunk` (vertices `chunk × VERTEX_CHUNK`
-    /// onwards), each once: first those whose lowest corner is in the chunk (a contiguous
-    /// run of `faces`), then those that reach in from an earlier chunk. Per-vertex sums over
-    /// faces are accumulated face-major within a chunk, so each face's work is done once per
-    /// chunk it touches rather than once per corner, chunks own disjoint outputs, and each
-    /// vertex's terms come in an order that depends on the mesh alone.
-    pub(crate) fn chunk_faces(&self, chunk: usize) -> impl Iterator<Item = &[u32; 3]> + '_ {
-        let own =
-            self.chunk_face_offsets[chunk] as usize..self.chunk_face_offsets[chunk + 1] as usize;
+    /// Calls `visit` with every face that has a corner in vertex chunk `chunk` (vertices
+    /// `chunk × VERTEX_CHUNK` onwards), each once: first those whose lowest corner is in the
+    /// chunk (a contiguous run of `faces`, in canonical order), then those that reach in from
+    /// an earlier chunk. Per-vertex sums over faces are accumulated face-major within a chunk,
+    /// so each face's work is done once per chunk it touches rather than once per corner,
+    /// chunks own disjoint outputs, and each vertex's terms come in an order that depends on
+    /// the mesh alone. Once the face list is freed ([`FanFaces`]) the same faces come in the
+    /// same order from the rings.
+    #[inline(always)]
+    pub(crate) fn for_each_chunk_face(&self, chunk: usize, mut visit: impl FnMut([u32; 3])) {
         let spanning =
             self.spanning_offsets[chunk] as usize..self.spanning_offsets[chunk + 1] as usize;
-        self.faces[own].iter().chain(
-            self.spanning_faces[spanning]
-                .iter()
-                .map(|&f| &self.faces[f as usize]),
-        )
+        let Some(fans) = &self.fan_faces else {
+            let own = self.chunk_face_offsets[chunk] as usize
+                ..self.chunk_face_offsets[chunk + 1] as usize;
+            for &face in &self.faces[own] {
+                visit(face);
+            }
+            for &f in &self.spanning_faces[spanning] {
+                visit(self.faces[f as usize]);
+            }
+            return;
+        };
+        let mut listed = fans.listed
+            [fans.listed_offsets[chunk] as usize..fans.listed_offsets[chunk + 1] as usize]
+            .iter()
+            .peekable();
+        for v in self.chunk_vertices(chunk) {
+            let span = self.neighbor_span(v);
+            let ring = &self.neighbors[span.clone()];
+            for (&second, &third) in ring.iter().zip(&fans.third[span]) {
+                if third != NO_FACE {
+                    visit([v as u32, second, ring[usize::from(third)]]);
+                }
+            }
+            while let Some(&&face) = listed.peek()
+                && face[0] == v as u32
+            {
+                visit(face);
+                listed.next();
+            }
+        }
+        for &face in &fans.spanning[spanning] {
+            visit(face);
+        }
     }
 
     /// Number of vertices in the input.
@@ -442,8 +605,9 @@ impl SurfaceMesh {
         &self.original_to_surface
     }
 
-    /// Kept triangles, as surface-vertex indices (grouped by the 32,768-vertex chunk of their
-    /// lowest corner, in input order within a chunk).
+    /// Kept triangles, as surface-vertex indices. Each starts at its lowest corner and keeps
+    /// its input winding, and they are sorted by corners (lowest, then the next two), so the
+    /// order does not depend on the order of the input's triangles.
     pub fn faces(&self) -> &[[u32; 3]] {
         &self.faces
     }
@@ -819,8 +983,9 @@ fn weld_positions(
     (positions, map)
 }
 
-/// Remaps triangles to surface vertices and drops those with a repeated vertex or a
-/// vanishing area relative to their longest edge (so slivers stay, true needles go).
+/// Remaps triangles to surface vertices, each [`lowest_first`], and drops those with a
+/// repeated vertex or a vanishing area relative to their longest edge (so slivers stay, true
+/// needles go).
 fn non_degenerate_faces(
     position: impl Fn(usize) -> DVec3 + Sync,
     map: &[u32],
@@ -842,7 +1007,7 @@ fn non_degenerate_faces(
             .max((a - c).length_squared());
         // (2·area)² against (1e-12 · longest²)²: no square root.
         let twice_area_sq = (b - a).cross(c - a).length_squared();
-        (twice_area_sq > 1e-24 * longest * longest && twice_area_sq > 0.0).then_some(f)
+        (twice_area_sq > 1e-24 * longest * longest && twice_area_sq > 0.0).then(|| lowest_first(f))
     };
     // Each block of triangles writes the faces it keeps to the front of its own block of the
     // output, then the blocks close ranks in order: no growing or concatenated vectors (which
@@ -878,33 +1043,119 @@ fn non_degenerate_faces(
     faces
 }
 
+/// The same face in the same winding, starting at its lowest corner (the corners are
+/// distinct): the form in which [`FanFaces`] reads a face back from that corner's ring.
 #[inline]
-fn lowest_corner(f: &[u32; 3]) -> u32 {
-    f[0].min(f[1]).min(f[2])
+fn lowest_first(f: [u32; 3]) -> [u32; 3] {
+    if f[1] < f[0] && f[1] < f[2] {
+        [f[1], f[2], f[0]]
+    } else if f[2] < f[0] && f[2] < f[1] {
+        [f[2], f[0], f[1]]
+    } else {
+        f
+    }
 }
 
-/// The vertex chunk ([`VERTEX_CHUNK`]) of a face: that of its lowest corner.
+/// The vertex chunk ([`VERTEX_CHUNK`]) of a face: that of its lowest corner, which comes
+/// first ([`lowest_first`]).
 #[inline]
 fn home_chunk(f: &[u32; 3]) -> usize {
-    lowest_corner(f) as usize / VERTEX_CHUNK
+    f[0] as usize / VERTEX_CHUNK
 }
 
-/// `faces` grouped by the chunk of their lowest corner, in input order within a chunk (a
-/// stable counting sort), so that each chunk's own faces are one run.
-fn grouped_by_chunk(faces: Vec<[u32; 3]>, n: usize) -> Vec<[u32; 3]> {
+/// `faces` (each [`lowest_first`]) in canonical order: by lowest corner, then by the other two
+/// corners in their winding. So each vertex chunk's own faces are one run, the order depends
+/// on the surface alone (not on the order of the input's triangles), and it is the order in
+/// which [`FanFaces`] reads them back. A stable counting sort by chunk into a second buffer,
+/// then within each chunk (in parallel) one by lowest corner back into the first, and short
+/// sorts of each corner's faces.
+fn canonical_order(mut faces: Vec<[u32; 3]>, n: usize) -> Vec<[u32; 3]> {
     let chunks = n.div_ceil(VERTEX_CHUNK).max(1);
-    if chunks == 1
-        || faces
+    let grouped = if chunks > 1
+        && !faces
             .windows(2)
             .all(|w| home_chunk(&w[0]) <= home_chunk(&w[1]))
     {
-        return faces;
+        let mut grouped = vec![[0u32; 3]; faces.len()];
+        stable_bucket_scatter(&faces, chunks, home_chunk, &mut grouped).then_some(grouped)
+    } else {
+        None
+    };
+    // Each chunk's run of the grouped faces, and where it goes.
+    let mut runs = Vec::with_capacity(chunks);
+    let (mut from, mut to): (&[[u32; 3]], &mut [[u32; 3]]) = match &grouped {
+        Some(grouped) => (grouped, &mut faces[..]),
+        None => (&[], &mut faces[..]),
+    };
+    for chunk in 0..chunks {
+        let end = if grouped.is_some() {
+            from.partition_point(|f| home_chunk(f) <= chunk)
+        } else {
+            to.partition_point(|f| home_chunk(f) <= chunk)
+        };
+        let (run, rest) = std::mem::take(&mut to).split_at_mut(end);
+        let (source, source_rest) = from.split_at(if grouped.is_some() { end } else { 0 });
+        runs.push((chunk * VERTEX_CHUNK, source, run));
+        (from, to) = (source_rest, rest);
     }
-    let mut grouped = vec![[0u32; 3]; faces.len()];
-    if stable_bucket_scatter(&faces, chunks, home_chunk, &mut grouped) {
-        grouped
+    let sort = |scratch: &mut (Vec<u32>, Vec<[u32; 3]>),
+                (start, source, run): (usize, &[[u32; 3]], &mut [[u32; 3]])| {
+        sort_by_lowest_corner(source, run, start, scratch);
+    };
+    if n >= PARALLEL_MIN {
+        runs.into_par_iter().for_each_init(Default::default, sort);
+    } else {
+        runs.into_iter()
+            .for_each(|run| sort(&mut Default::default(), run));
+    }
+    faces
+}
+
+/// Writes one chunk's own faces (lowest corners from `start` on, fewer than [`VERTEX_CHUNK`]
+/// past it) sorted by lowest corner, by counting, then each corner's few faces by their other
+/// two corners, into `out`: from `faces` (as long), or if that is empty from `out` itself
+/// (through a scratch copy).
+fn sort_by_lowest_corner(
+    faces: &[[u32; 3]],
+    out: &mut [[u32; 3]],
+    start: usize,
+    (counts, copy): &mut (Vec<u32>, Vec<[u32; 3]>),
+) {
+    let key = |f: &[u32; 3]| (u64::from(f[1]) << 32) | u64::from(f[2]);
+    let in_order =
+        |w: &[[u32; 3]]| w[0][0] < w[1][0] || (w[0][0] == w[1][0] && key(&w[0]) <= key(&w[1]));
+    let faces = if faces.is_empty() {
+        if out.windows(2).all(in_order) {
+            return;
+        }
+        copy.clear();
+        copy.extend_from_slice(out);
+        &copy[..]
     } else {
         faces
+    };
+    counts.clear();
+    counts.resize(VERTEX_CHUNK + 1, 0);
+    for f in faces {
+        counts[f[0] as usize - start + 1] += 1;
+    }
+    for i in 0..VERTEX_CHUNK {
+        counts[i + 1] += counts[i];
+    }
+    for &f in faces {
+        let cursor = &mut counts[f[0] as usize - start];
+        out[*cursor as usize] = f;
+        *cursor += 1;
+    }
+    // Each corner's run, by insertion (a closed fan has about two faces per lowest corner).
+    for i in 1..out.len() {
+        let f = out[i];
+        let mut j = i;
+        while j > 0 && out[j - 1][0] == f[0] && key(&out[j - 1]) > key(&f) {
+            out[j] = out[j - 1];
+            j -= 1;
+        }
+        out[j] = f;
     }
 }
 
@@ -1064,7 +1315,7 @@ impl SurfaceMesh {
     /// Distinct 1-ring neighbours per vertex (in increasing order), and whether the vertex
     /// touches an edge that does not have exactly two faces (open boundary or
     /// non-manifold). In parallel over vertex chunks: each chunk buckets the other two
-    /// corners of every face it touches ([`chunk_faces`](Self::chunk_faces)) by owned
+    /// corners of every face it touches ([`for_each_chunk_face`](Self::for_each_chunk_face)) by owned
     /// corner, sorts each bucket and counts repeats. The chunks run in waves of a few per
     /// thread, each wave's rings appended in chunk order, so that no more than a wave's
     /// rings are held beside the whole list (all chunks' rings, then a copy, held the
@@ -1092,13 +1343,13 @@ impl SurfaceMesh {
             } = scratch;
             offsets.clear();
             offsets.resize(len + 1, 0);
-            for face in this.chunk_faces(chunk) {
-                for &v in face {
+            this.for_each_chunk_face(chunk, |face| {
+                for v in face {
                     if owned.contains(&v) {
                         offsets[(v - owned.start) as usize + 1] += 2;
                     }
                 }
-            }
+            });
             for i in 0..len {
                 offsets[i + 1] += offsets[i];
             }
@@ -1108,7 +1359,7 @@ impl SurfaceMesh {
             fill.extend_from_slice(&offsets[..len]);
             candidates.clear();
             candidates.resize(offsets[len] as usize, 0);
-            for face in this.chunk_faces(chunk) {
+            this.for_each_chunk_face(chunk, |face| {
                 for (c, &v) in face.iter().enumerate() {
                     if owned.contains(&v) {
                         let i = (v - owned.start) as usize;
@@ -1119,7 +1370,7 @@ impl SurfaceMesh {
                         *slot += 1;
                     }
                 }
-            }
+            });
             ring_out.clear();
             // The closed-fan path writes eight entries before it truncates.
             ring_out.reserve(candidates.len() / 2 + len + 8);
@@ -1286,5 +1537,166 @@ mod tests {
                 "vertex {v} is on non-manifold edges"
             );
         }
+    }
+
+    /// Every chunk's faces, in the order [`SurfaceMesh::for_each_chunk_face`] gives them.
+    fn faces_per_chunk(mesh: &SurfaceMesh) -> Vec<Vec<[u32; 3]>> {
+        (0..mesh.vertex_count().div_ceil(VERTEX_CHUNK))
+            .map(|chunk| {
+                let mut faces = Vec::new();
+                mesh.for_each_chunk_face(chunk, |f| faces.push(f));
+                faces
+            })
+            .collect()
+    }
+
+    /// A jittered cylinder of three chunks with its rims, a hole, a fin (a third face on an
+    /// interior edge), a flipped face and a repeated one (two faces of one corner with the
+    /// same second corner), a fan of 300 faces (a ring too long for a byte) and every
+    /// triangle of 24 points (23 faces per corner pair).
+    fn awkward_surface() -> (Vec<Vec3>, Vec<u32>) {
+        use crate::shapes::{Surface, Tessellation, tessellate};
+        let cylinder = tessellate(
+            Surface::Cylinder {
+                radius: 0.3,
+                length: 1.0,
+            },
+            400,
+            200,
+            Tessellation::Jittered { amount: 0.3 },
+            11,
+        );
+        let mut positions = cylinder.positions.clone();
+        let mut indices: Vec<u32> = cylinder
+            .indices
+            .chunks_exact(3)
+            .enumerate()
+            .filter(|(t, _)| !(20_000..20_600).contains(t) || t % 10 != 0)
+            .flat_map(|(t, f)| match t {
+                70_000 => vec![f[0], f[2], f[1]],
+                90_000 => [f, f].concat(),
+                _ => f.to_vec(),
+            })
+            .collect();
+        let (a, b) = (indices[3 * 50_000], indices[3 * 50_000 + 1]);
+        positions.push(Vec3::ZERO);
+        indices.extend([a, b, positions.len() as u32 - 1]);
+        let centre = positions.len() as u32;
+        positions.push(Vec3::new(2.0, 0.0, 0.0));
+        for k in 0..300 {
+            let angle = std::f32::consts::TAU * k as f32 / 300.0;
+            positions.push(Vec3::new(2.0, angle.cos(), angle.sin()));
+            indices.extend([centre, centre + 1 + k, centre + 1 + (k + 1) % 300]);
+        }
+        let first = positions.len() as u32;
+        for i in 0..24 {
+            let t = i as f32 / 24.0;
+            positions.push(Vec3::new(-2.0 + t, t * t, t * t * t));
+        }
+        for a in 0..24 {
+            for b in a + 1..24 {
+                for c in b + 1..24 {
+                    indices.extend([first + a, first + b, first + c]);
+                }
+            }
+        }
+        (positions, indices)
+    }
+
+    #[test]
+    fn faces_read_back_from_the_rings_are_the_face_list() {
+        let (positions, indices) = awkward_surface();
+        let mesh = SurfaceMesh::new(&positions, &indices).expect("valid mesh");
+        assert!(mesh.vertex_count() > 2 * VERTEX_CHUNK);
+        let expected = faces_per_chunk(&mesh);
+        let mut consumed = mesh.clone();
+        consumed.read_faces_from_rings();
+        assert!(consumed.faces.is_empty());
+        assert_eq!(faces_per_chunk(&consumed), expected);
+        // Listed are exactly the faces of the corners whose ring is too long for a byte or
+        // which start two faces with the same second corner (the 24 points' lowest corner
+        // starts 253 faces, with 23 second corners).
+        let must_list: Vec<[u32; 3]> = mesh
+            .faces()
+            .chunk_by(|a, b| a[0] == b[0])
+            .filter(|run| {
+                let mut seconds: Vec<u32> = run.iter().map(|f| f[1]).collect();
+                seconds.sort_unstable();
+                seconds.dedup();
+                mesh.neighbors(run[0][0] as usize).len() >= 255 || seconds.len() < run.len()
+            })
+            .flatten()
+            .copied()
+            .collect();
+        let fans = consumed.fan_faces.as_ref().expect("read back");
+        assert!(
+            must_list.len() >= 253,
+            "{} faces must be listed",
+            must_list.len()
+        );
+        assert_eq!(fans.listed, must_list);
+        assert_eq!(fans.third.len(), consumed.neighbors.len());
+        // The face list is the only record of the input's winding: read back, it is the same.
+        let mut faces: Vec<[u32; 3]> = expected.into_iter().flatten().collect();
+        faces.sort_unstable();
+        faces.dedup();
+        let mut list = mesh.faces().to_vec();
+        list.sort_unstable();
+        list.dedup();
+        assert_eq!(faces, list);
+
+        // A corner of 300 faces, lowest of them all (below 32,768 vertices the input's order
+        // is kept): too long a ring for a byte, so its faces are listed.
+        let fan_positions: Vec<Vec3> = std::iter::once(Vec3::ZERO)
+            .chain((0..300).map(|k| {
+                let angle = std::f32::consts::TAU * k as f32 / 300.0;
+                Vec3::new(angle.cos(), angle.sin(), 0.1)
+            }))
+            .collect();
+        let fan: Vec<u32> = (0..300)
+            .flat_map(|k| [0, 1 + k, 1 + (k + 1) % 300])
+            .collect();
+        let mesh = SurfaceMesh::new(&fan_positions, &fan).expect("valid fan");
+        let expected = faces_per_chunk(&mesh);
+        let mut consumed = mesh.clone();
+        consumed.read_faces_from_rings();
+        assert_eq!(faces_per_chunk(&consumed), expected);
+        assert_eq!(
+            consumed.fan_faces.as_ref().map(|f| f.listed.len()),
+            Some(300)
+        );
+    }
+
+    /// The faces' order comes from the surface: reordered and rotated triangles give the
+    /// same face list and the same curvature bits.
+    #[test]
+    fn the_order_of_the_input_triangles_does_not_matter() {
+        let (positions, indices) = awkward_surface();
+        let mut state = crate::shapes::SplitMix64::new(5);
+        let mut triangles: Vec<[u32; 3]> = indices
+            .chunks_exact(3)
+            .map(|t| {
+                let turn = (state.next_u64() % 3) as usize;
+                [t[turn], t[(turn + 1) % 3], t[(turn + 2) % 3]]
+            })
+            .collect();
+        for i in (1..triangles.len()).rev() {
+            triangles.swap(i, (state.next_u64() % (i as u64 + 1)) as usize);
+        }
+        let shuffled: Vec<u32> = triangles.into_iter().flatten().collect();
+        let (a, b) = (
+            SurfaceMesh::new(&positions, &indices).expect("valid mesh"),
+            SurfaceMesh::new(&positions, &shuffled).expect("valid mesh"),
+        );
+        assert_eq!(a.faces(), b.faces());
+        assert!(
+            a.faces().iter().all(|f| f[0] < f[1] && f[0] < f[2]),
+            "each face starts at its lowest corner"
+        );
+        let bits = |m: &SurfaceMesh| {
+            let c = m.curvature_values(crate::CurvatureMethod::Smoothed);
+            c.mean.iter().map(|h| h.to_bits()).collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&a), bits(&b));
     }
 }

@@ -257,9 +257,9 @@ impl SurfaceMesh {
     /// edges, with `t` along edge 0 so that edge has `(u, v) = (|e0|, 0)`; edges and normal
     /// differences each sum to zero around the face, which gives the third of each for free.
     #[inline(always)]
-    pub(super) fn fit_faces(&self, batch: &[&[u32; 3]], normals: &[Vec3]) -> FaceFits {
+    pub(super) fn fit_faces(&self, batch: &[[u32; 3]], normals: &[Vec3]) -> FaceFits {
         debug_assert!(!batch.is_empty() && batch.len() <= BATCH);
-        let face = |l: usize| batch.get(l).copied().unwrap_or(batch[0]);
+        let face = |l: usize| *batch.get(l).unwrap_or(&batch[0]);
         let mut edges = [[Vec3::ZERO; BATCH]; 2];
         let mut normal_differences = [[Vec3::ZERO; BATCH]; 2];
         for l in 0..BATCH {
@@ -329,12 +329,12 @@ impl SurfaceMesh {
     #[inline(always)]
     pub(super) fn accumulate_face_batch(
         &self,
-        batch: &[&[u32; 3]],
+        batch: &[[u32; 3]],
         normals: &[Vec3],
         owned: &Range<u32>,
         out: &mut [Sym],
     ) {
-        let face = |l: usize| batch.get(l).copied().unwrap_or(batch[0]);
+        let face = |l: usize| *batch.get(l).unwrap_or(&batch[0]);
         let FaceFits {
             t,
             b,
