@@ -1699,4 +1699,30 @@ mod tests {
         };
         assert_eq!(bits(&a), bits(&b));
     }
+
+    /// The weld that takes the input's buffers builds the same surface as the one that
+    /// borrows them, welded seams and dropped faces included.
+    #[test]
+    fn a_surface_from_taken_buffers_is_the_same() {
+        let (positions, indices) = awkward_surface();
+        // As a soup: every triangle's corners repeated, welded back.
+        let soup: Vec<Vec3> = indices.iter().map(|&i| positions[i as usize]).collect();
+        let soup_indices: Vec<u32> = (0..soup.len() as u32).collect();
+        let borrowed = SurfaceMesh::new(&soup, &soup_indices).expect("valid mesh");
+        let taken = SurfaceMesh::from_buffers(soup, soup_indices, WeldOptions::default())
+            .expect("valid mesh");
+        assert_eq!(taken.faces(), borrowed.faces());
+        assert_eq!(taken.original_to_surface(), borrowed.original_to_surface());
+        assert_eq!(taken.positions, borrowed.positions);
+        assert_eq!(taken.dropped_face_count(), borrowed.dropped_face_count());
+        let bits = |m: SurfaceMesh| {
+            let c = m.into_curvature_values(crate::CurvatureMethod::Smoothed);
+            c.mean.iter().map(|h| h.to_bits()).collect::<Vec<_>>()
+        };
+        assert_eq!(bits(taken), bits(borrowed));
+        assert!(matches!(
+            SurfaceMesh::from_buffers(vec![Vec3::ZERO; 3], vec![0, 1, 1], WeldOptions::default()),
+            Err(GeometryError::AllTrianglesDegenerate { triangles: 1 })
+        ));
+    }
 }
