@@ -205,8 +205,8 @@ pub(crate) struct Metric {
 /// Below this many items, rayon's scheduling costs more than it saves.
 pub(crate) const PARALLEL_MIN: usize = 4096;
 
-/// Vertices per chunk of the face-major sweeps ([`SurfaceMesh::for_each_chunk_face`]) and of the
-/// other chunked parallel loops. Fixed, not derived from the thread count, so that the order
+/// Vertices per chunk of the face-major sweeps ([`SurfaceMesh::for_each_chunk_face`]) and of
+/// the other chunked parallel loops. Fixed, not derived from the thread count, so that the order
 /// in which every per-vertex sum is accumulated, and so every output bit, is the same on any
 /// number of threads. Large enough that the faces two chunks share (which both process) are
 /// a few per cent in the spatial vertex order, small enough for 2M vertices to make 64 tasks.
@@ -477,9 +477,9 @@ impl SurfaceMesh {
 
     /// Normals and point areas.
     ///
-    /// Face-major within vertex chunks ([`for_each_chunk_face`](Self::for_each_chunk_face)): each face's
-    /// cross product, edge lengths and corner areas are computed once per chunk instead of
-    /// once per corner.
+    /// Face-major within vertex chunks ([`for_each_chunk_face`](Self::for_each_chunk_face)):
+    /// each face's cross product, edge lengths and corner areas are computed once per chunk
+    /// instead of once per corner.
     fn compute_metric(&self) -> Metric {
         let n = self.vertex_count();
         let mut metric = Metric {
@@ -1081,22 +1081,22 @@ fn canonical_order(mut faces: Vec<[u32; 3]>, n: usize) -> Vec<[u32; 3]> {
     } else {
         None
     };
-    // Each chunk's run of the grouped faces, and where it goes.
-    let mut runs = Vec::with_capacity(chunks);
-    let (mut from, mut to): (&[[u32; 3]], &mut [[u32; 3]]) = match &grouped {
-        Some(grouped) => (grouped, &mut faces[..]),
-        None => (&[], &mut faces[..]),
+    // Where each chunk's run ends, then per chunk its run of the grouped faces (none when
+    // `faces` is grouped already) and where the sorted run goes.
+    let ends: Vec<usize> = {
+        let by_chunk = grouped.as_deref().unwrap_or(&faces);
+        (0..chunks)
+            .map(|chunk| by_chunk.partition_point(|f| home_chunk(f) <= chunk))
+            .collect()
     };
-    for chunk in 0..chunks {
-        let end = if grouped.is_some() {
-            from.partition_point(|f| home_chunk(f) <= chunk)
-        } else {
-            to.partition_point(|f| home_chunk(f) <= chunk)
-        };
-        let (run, rest) = std::mem::take(&mut to).split_at_mut(end);
-        let (source, source_rest) = from.split_at(if grouped.is_some() { end } else { 0 });
+    let mut runs = Vec::with_capacity(chunks);
+    let (mut from, mut to) = (grouped.as_deref().unwrap_or(&[]), &mut faces[..]);
+    let mut start = 0;
+    for (chunk, &end) in ends.iter().enumerate() {
+        let (run, rest) = std::mem::take(&mut to).split_at_mut(end - start);
+        let (source, source_rest) = from.split_at(from.len().min(end - start));
         runs.push((chunk * VERTEX_CHUNK, source, run));
-        (from, to) = (source_rest, rest);
+        (from, to, start) = (source_rest, rest, end);
     }
     let sort = |scratch: &mut (Vec<u32>, Vec<[u32; 3]>),
                 (start, source, run): (usize, &[[u32; 3]], &mut [[u32; 3]])| {
@@ -1315,8 +1315,8 @@ impl SurfaceMesh {
     /// Distinct 1-ring neighbours per vertex (in increasing order), and whether the vertex
     /// touches an edge that does not have exactly two faces (open boundary or
     /// non-manifold). In parallel over vertex chunks: each chunk buckets the other two
-    /// corners of every face it touches ([`for_each_chunk_face`](Self::for_each_chunk_face)) by owned
-    /// corner, sorts each bucket and counts repeats. The chunks run in waves of a few per
+    /// corners of every face it touches ([`for_each_chunk_face`](Self::for_each_chunk_face))
+    /// by owned corner, sorts each bucket and counts repeats. The chunks run in waves of a few per
     /// thread, each wave's rings appended in chunk order, so that no more than a wave's
     /// rings are held beside the whole list (all chunks' rings, then a copy, held the
     /// weld's peak at 2M vertices: 48 MiB).
