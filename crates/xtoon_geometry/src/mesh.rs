@@ -1555,23 +1555,10 @@ mod tests {
     /// same second corner), a fan of 300 faces (a ring too long for a byte) and every
     /// triangle of 24 points (23 faces per corner pair).
     fn awkward_surface() -> (Vec<Vec3>, Vec<u32>) {
-        use crate::shapes::{Surface, Tessellation, tessellate};
-        let cylinder = tessellate(
-            Surface::Cylinder {
-                radius: 0.3,
-                length: 1.0,
-            },
-            400,
-            200,
-            Tessellation::Jittered { amount: 0.3 },
-            11,
-        );
-        let mut positions = cylinder.positions.clone();
+        let (mut positions, cylinder) = crate::shapes::holed_cylinder(11);
         let mut indices: Vec<u32> = cylinder
-            .indices
             .chunks_exact(3)
             .enumerate()
-            .filter(|(t, _)| !(20_000..20_600).contains(t) || t % 10 != 0)
             .flat_map(|(t, f)| match t {
                 70_000 => vec![f[0], f[2], f[1]],
                 90_000 => [f, f].concat(),

@@ -453,6 +453,30 @@ pub fn uv_sphere(radius: f64, columns: usize, rows: usize) -> TestSurface {
     )
 }
 
+/// A jittered open cylinder of 400 × 200 vertices (more than two of the weld's 32,768-vertex
+/// chunks) with a hole, every tenth triangle of one band dropped: open boundaries at its rims
+/// and around the hole, for topology tests, which add their own defects to the buffers.
+pub fn holed_cylinder(seed: u64) -> (Vec<Vec3>, Vec<u32>) {
+    let cylinder = tessellate(
+        Surface::Cylinder {
+            radius: 0.3,
+            length: 1.0,
+        },
+        400,
+        200,
+        Tessellation::Jittered { amount: 0.3 },
+        seed,
+    );
+    let indices = cylinder
+        .indices
+        .chunks_exact(3)
+        .enumerate()
+        .filter(|(t, _)| !(20_000..20_600).contains(t) || t % 10 != 0)
+        .flat_map(|(_, f)| f.to_vec())
+        .collect();
+    (cylinder.positions, indices)
+}
+
 /// A regular torus around z; `columns × rows` vertices.
 pub fn torus(major: f64, minor: f64, columns: usize, rows: usize) -> TestSurface {
     tessellate(

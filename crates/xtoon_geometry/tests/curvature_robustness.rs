@@ -295,25 +295,8 @@ fn gallery_shapes_are_closed_and_have_the_expected_curvature_sign() {
 /// cylinder's rims and a hole), a non-manifold fin and a high-valence fan.
 #[test]
 fn rings_and_boundary_flags_match_a_direct_count() {
-    let cylinder = tessellate(
-        Surface::Cylinder {
-            radius: 0.3,
-            length: 1.0,
-        },
-        400,
-        200,
-        Tessellation::Jittered { amount: 0.3 },
-        7,
-    );
-    let mut positions = cylinder.positions.clone();
-    // A hole: drop every tenth triangle of one band.
-    let mut indices: Vec<u32> = cylinder
-        .indices
-        .chunks_exact(3)
-        .enumerate()
-        .filter(|(t, _)| !(20_000..20_600).contains(t) || t % 10 != 0)
-        .flat_map(|(_, f)| f.to_vec())
-        .collect();
+    // A hole: every tenth triangle of one band dropped.
+    let (mut positions, mut indices) = xtoon_geometry::shapes::holed_cylinder(7);
     // A fin: a third face on an interior edge, to a new vertex off the surface.
     let (a, b) = (indices[3 * 50_000], indices[3 * 50_000 + 1]);
     positions.push(Vec3::new(0.0, 0.0, 0.0));
