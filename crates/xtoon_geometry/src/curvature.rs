@@ -248,8 +248,12 @@ impl SurfaceMesh {
     pub fn into_curvature_values(mut self, method: CurvatureMethod) -> Curvature {
         let (values, map) = if method == CurvatureMethod::Smoothed {
             // The metric reads the face list; the raw tensors' fit reads the faces back from
-            // the rings, so the list is not held beside the tensors.
-            let face_averaged = self.face_averaged_normals().into_owned();
+            // the rings, so the list is not held beside the tensors. Cached normals are taken,
+            // not copied.
+            let face_averaged = match self.normals.take() {
+                Some(cached) => cached,
+                None => self.face_averaged_normals().into_owned(),
+            };
             self.read_faces_from_rings();
             let (normals, mut tensors) = self.smoothed_raw_tensors_from(Cow::Owned(face_averaged));
             // The areas are cached by now; the last passes read them, the rings and the
@@ -835,7 +839,8 @@ impl SurfaceMesh {
     }
 
     /// The tangent vector δ that levels `v`'s plane (`frame`, with every vertex's normal as
-    /// `normal` gives it: face-averaged, or the first fit's) against its 1-ring ([`refined_normals`](Self::refined_normals)), and
+    /// `normal` gives it: face-averaged, or the first fit's) against its 1-ring
+    /// ([`refined_normals`](Self::refined_normals)), and
     /// `|δ| / (h·|S|)`, h being the ring's RMS edge length; zero where the ring does not
     /// span the plane.
     ///

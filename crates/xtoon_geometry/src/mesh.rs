@@ -363,18 +363,13 @@ impl SurfaceMesh {
     pub(crate) fn read_faces_from_rings(&mut self) {
         let chunks = self.vertex_count().div_ceil(VERTEX_CHUNK).max(1);
         let mut third = vec![NO_FACE; self.neighbors.len()];
-        let mut rings_of_chunks = Vec::with_capacity(chunks);
-        let mut rest = &mut third[..];
-        for chunk in 0..chunks {
+        let ring_entries = (0..chunks).map(|chunk| {
             let vertices = self.chunk_vertices(chunk);
-            let len = (self.neighbor_offsets[vertices.end] - self.neighbor_offsets[vertices.start])
-                as usize;
-            let (ring_entries, tail) = std::mem::take(&mut rest).split_at_mut(len);
-            rings_of_chunks.push((chunk, ring_entries));
-            rest = tail;
-        }
-        let listed_per_chunk: Vec<Vec<[u32; 3]>> = rings_of_chunks
+            (self.neighbor_offsets[vertices.end] - self.neighbor_offsets[vertices.start]) as usize
+        });
+        let listed_per_chunk: Vec<Vec<[u32; 3]>> = split_lengths_mut(&mut third, ring_entries)
             .into_par_iter()
+            .enumerate()
             .map(|(chunk, third)| self.fan_faces_of_chunk(chunk, third))
             .collect();
         let mut listed_offsets = Vec::with_capacity(chunks + 1);
@@ -441,7 +436,6 @@ impl SurfaceMesh {
     pub(crate) fn release_fan_faces(&mut self) {
         self.fan_faces = None;
         self.spanning_offsets.fill(0);
-        self.normals = OnceLock::new();
     }
 
     /// Vertex chunk `chunk`'s vertices.
@@ -824,6 +818,22 @@ fn radix_sort_high(mut data: Vec<u64>, key_bits: u32) -> Vec<u64> {
     data
 }
 
+/// `slice` split into consecutive pieces of the given `lengths`, in order (they may add up
+/// to less than its length: the rest is left out).
+fn split_lengths_mut<T>(
+    mut slice: &mut [T],
+    lengths: impl IntoIterator<Item = usize>,
+) -> Vec<&mut [T]> {
+    lengths
+        .into_iter()
+        .map(|len| {
+            let (piece, rest) = std::mem::take(&mut slice).split_at_mut(len);
+            slice = rest;
+            piece
+        })
+        .collect()
+}
+
 /// Writes `items` into `out` (as long) grouped by `bucket` (below `buckets`), in input order
 /// within a bucket: a stable counting sort. Counts and scatters in parallel over fixed
 /// blocks of [`VERTEX_CHUNK`] items, each block into its own stretch of every bucket, so the
@@ -851,16 +861,12 @@ fn stable_bucket_scatter<T: Copy + Send + Sync>(
         return false;
     }
     // Buckets in order, each split among the blocks in block order.
-    let mut targets: Vec<Vec<&mut [T]>> = (0..histograms.len())
-        .map(|_| Vec::with_capacity(buckets))
-        .collect();
-    let mut rest = out;
-    for b in 0..buckets {
-        for (block, h) in histograms.iter().enumerate() {
-            let (slice, tail) = std::mem::take(&mut rest).split_at_mut(h[b] as usize);
-            targets[block].push(slice);
-            rest = tail;
-        }
+    let blocks = histograms.len();
+    let mut targets: Vec<Vec<&mut [T]>> =
+        (0..blocks).map(|_| Vec::with_capacity(buckets)).collect();
+    let lengths = (0..buckets).flat_map(|b| histograms.iter().map(move |h| h[b] as usize));
+    for (i, slice) in split_lengths_mut(out, lengths).into_iter().enumerate() {
+        targets[i % blocks].push(slice);
     }
     items
         .par_chunks(VERTEX_CHUNK)
@@ -1089,15 +1095,22 @@ fn canonical_order(mut faces: Vec<[u32; 3]>, n: usize) -> Vec<[u32; 3]> {
             .map(|chunk| by_chunk.partition_point(|f| home_chunk(f) <= chunk))
             .collect()
     };
-    let mut runs = Vec::with_capacity(chunks);
-    let (mut from, mut to) = (grouped.as_deref().unwrap_or(&[]), &mut faces[..]);
-    let mut start = 0;
-    for (chunk, &end) in ends.iter().enumerate() {
-        let (run, rest) = std::mem::take(&mut to).split_at_mut(end - start);
-        let (source, source_rest) = from.split_at(from.len().min(end - start));
-        runs.push((chunk * VERTEX_CHUNK, source, run));
-        (from, to, start) = (source_rest, rest, end);
-    }
+    let starts = std::iter::once(0).chain(ends.iter().copied());
+    let ranges: Vec<_> = starts
+        .zip(ends.iter().copied())
+        .map(|(a, b)| a..b)
+        .collect();
+    let sources = ranges
+        .iter()
+        .map(|range| grouped.as_ref().map_or(&[][..], |g| &g[range.clone()]));
+    let runs: Vec<_> = sources
+        .zip(split_lengths_mut(
+            &mut faces,
+            ranges.iter().map(ExactSizeIterator::len),
+        ))
+        .enumerate()
+        .map(|(chunk, (source, run))| (chunk * VERTEX_CHUNK, source, run))
+        .collect();
     let sort = |scratch: &mut (Vec<u32>, Vec<[u32; 3]>),
                 (start, source, run): (usize, &[[u32; 3]], &mut [[u32; 3]])| {
         sort_by_lowest_corner(source, run, start, scratch);
@@ -1407,14 +1420,16 @@ impl SurfaceMesh {
             if neighbors.len() < total + wave_len {
                 neighbors.resize(total + wave_len, 0);
             }
-            let mut destinations = Vec::with_capacity(slots.len());
-            let (mut rest, mut base) = (&mut neighbors[total..], total as u32);
-            for (_, ring) in slots.iter() {
-                let (destination, tail) = std::mem::take(&mut rest).split_at_mut(ring.len());
-                destinations.push((destination, base));
-                base += ring.len() as u32;
-                rest = tail;
-            }
+            let destinations = split_lengths_mut(
+                &mut neighbors[total..],
+                slots.iter().map(|(_, ring)| ring.len()),
+            );
+            let bases = slots.iter().scan(total as u32, |base, (_, ring)| {
+                let first = *base;
+                *base += ring.len() as u32;
+                Some(first)
+            });
+            let destinations: Vec<_> = destinations.into_iter().zip(bases).collect();
             total += wave_len;
             slots
                 .par_iter()
