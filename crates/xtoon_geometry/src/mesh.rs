@@ -3,6 +3,7 @@
 
 use std::borrow::Cow;
 use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -938,37 +939,81 @@ fn weld_positions(
     let sorted = radix_sort_high(keys, 3 * ORDER_BITS);
 
     // Clusters in coarse-cell order, within a cell by weld cell; each cluster's first vertex
-    // (its lowest input index) represents it.
-    let mut map = vec![0u32; n];
-    let mut representatives: Vec<u32> = Vec::with_capacity(n);
-    let mut group: Vec<([i64; 3], u32)> = Vec::new();
-    let mut start = 0;
-    while start < n {
-        let cell = sorted[start] >> 32;
-        let mut end = start + 1;
-        while end < n && sorted[end] >> 32 == cell {
+    // (its lowest input index) represents it. Blocks of cells are numbered in parallel, each
+    // from zero, then shifted by the clusters of the blocks before: the same numbering as one
+    // walk, on any number of threads.
+    let mut sorted = sorted;
+    let cell_of = |e: u64| e >> 32;
+    let cluster_in_block = |e: u64| (e >> 32) as u32;
+    let mut block_lengths = Vec::with_capacity(n.div_ceil(VERTEX_CHUNK));
+    let mut block_start = 0;
+    while block_start < n {
+        // A block ends at a cell's end, so no cell is split.
+        let mut end = (block_start + VERTEX_CHUNK).min(n);
+        while end < n && cell_of(sorted[end]) == cell_of(sorted[end - 1]) {
             end += 1;
         }
-        if end - start == 1 {
-            let i = sorted[start] as u32;
-            map[i as usize] = representatives.len() as u32;
-            representatives.push(i);
-        } else {
-            group.clear();
-            group.extend(sorted[start..end].iter().map(|&e| {
-                let i = e as u32;
-                (fine_key(input_normalized(i as usize)), i)
-            }));
-            group.sort_unstable();
-            for (k, &(key, i)) in group.iter().enumerate() {
-                if k == 0 || group[k - 1].0 != key {
-                    representatives.push(i);
-                }
-                map[i as usize] = (representatives.len() - 1) as u32;
-            }
-        }
-        start = end;
+        block_lengths.push(end - block_start);
+        block_start = end;
     }
+    let blocks = split_lengths_mut(&mut sorted, block_lengths.iter().copied());
+    // Per block its representatives; each entry's low half stays the input vertex, its high
+    // half becomes the block's number for the entry's cluster.
+    let block_representatives: Vec<Vec<u32>> = blocks
+        .into_par_iter()
+        .map(|block| {
+            let mut representatives = Vec::with_capacity(block.len());
+            let mut group: Vec<([i64; 3], u32)> = Vec::new();
+            let mut start = 0;
+            while start < block.len() {
+                let cell = cell_of(block[start]);
+                let mut end = start + 1;
+                while end < block.len() && cell_of(block[end]) == cell {
+                    end += 1;
+                }
+                if end - start == 1 {
+                    let i = block[start] as u32;
+                    block[start] = (representatives.len() as u64) << 32 | u64::from(i);
+                    representatives.push(i);
+                } else {
+                    group.clear();
+                    group.extend(block[start..end].iter().map(|&e| {
+                        let i = e as u32;
+                        (fine_key(input_normalized(i as usize)), i)
+                    }));
+                    group.sort_unstable();
+                    for (k, (entry, &(key, i))) in
+                        block[start..end].iter_mut().zip(&group).enumerate()
+                    {
+                        if k == 0 || group[k - 1].0 != key {
+                            representatives.push(i);
+                        }
+                        *entry = ((representatives.len() - 1) as u64) << 32 | u64::from(i);
+                    }
+                }
+                start = end;
+            }
+            representatives
+        })
+        .collect();
+    let mut first_cluster = Vec::with_capacity(block_representatives.len());
+    let mut clusters = 0u32;
+    for block in &block_representatives {
+        first_cluster.push(clusters);
+        clusters += block.len() as u32;
+    }
+    // Each input vertex is written once, so relaxed stores suffice.
+    let map: Vec<AtomicU32> = par_map(n, |_| AtomicU32::new(0));
+    split_lengths_mut(&mut sorted, block_lengths.iter().copied())
+        .into_par_iter()
+        .zip(first_cluster)
+        .for_each(|(block, first)| {
+            for &e in block.iter() {
+                map[e as u32 as usize].store(first + cluster_in_block(e), Ordering::Relaxed);
+            }
+        });
+    let mut map: Vec<u32> = map.into_iter().map(AtomicU32::into_inner).collect();
+    let mut representatives = block_representatives.concat();
     drop(sorted);
     if n < REORDER_MIN {
         // Renumber the clusters in the input order of their representatives.
