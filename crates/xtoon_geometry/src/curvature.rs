@@ -34,9 +34,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::mesh::{
-    PARALLEL_MIN, SurfaceMesh, VERTEX_CHUNK, par_for_each_mut, par_for_each_pair_mut, par_map,
-};
+use super::mesh::{PARALLEL_MIN, SurfaceMesh, VERTEX_CHUNK, par_for_each_mut, par_map};
 
 mod batch;
 use batch::BATCH;
@@ -166,7 +164,7 @@ const NOISE: f32 = 0.05;
 /// features a few rings wide on real scans.
 const NOISE_AVERAGES: usize = 5;
 
-/// How much of a tilt of `ratio` ([`SurfaceMesh::normal_tilt`]) a normal takes.
+/// How much of a tilt of `ratio` ([`SurfaceMesh::normal_tilts`]) a normal takes.
 #[inline(always)]
 fn tilt_share(ratio: f32) -> f32 {
     share_between(ratio, TILT_KEEP, TILT_FULL)
@@ -636,7 +634,7 @@ impl SurfaceMesh {
     /// 2.75 % on the jittered torus at 32k, 524k and 2M vertices, and 0.58 % after the averaging.
     ///
     /// Each vertex therefore re-levels its tangent plane against its 1-ring
-    /// ([`normal_tilt`](Self::normal_tilt)): with the curvature tensor S known to first
+    /// ([`normal_tilts`](Self::normal_tilts)): with the curvature tensor S known to first
     /// order, a neighbour at offset d (tangent part t) lies at height
     /// `d·n = −½ tᵀS t − δ·t + O(h³)` if the true normal is `n + δ`. S comes from the
     /// normals' own differences, so it carries their error into δ through the ring's
@@ -676,11 +674,23 @@ impl SurfaceMesh {
         // them in place: three arrays of normals would be 12 bytes per vertex more at the
         // peak.
         let mut normals = face_averaged.into_owned();
-        par_for_each_pair_mut(once, ratios, |v, out, ratio| {
-            let first = self.tilt_at(v, |j| normals[j]);
-            *out = tilted(normals[v], first.tilt, 1.0).to_array();
-            *ratio = first.ratio;
-        });
+        let face_averaged = &normals;
+        once.par_chunks_mut(PARALLEL_MIN)
+            .zip(ratios.par_chunks_mut(PARALLEL_MIN))
+            .enumerate()
+            .for_each(|(chunk, (once, ratios))| {
+                let start = chunk * PARALLEL_MIN;
+                let batches = once.chunks_mut(BATCH).zip(ratios.chunks_mut(BATCH));
+                for (first, (once, ratios)) in (start..).step_by(BATCH).zip(batches) {
+                    let vertices: [usize; BATCH] = std::array::from_fn(|l| first + l);
+                    let vertices = &vertices[..once.len()];
+                    let tilts = self.normal_tilts(vertices, |j| face_averaged[j]);
+                    for (l, (out, ratio)) in once.iter_mut().zip(ratios).enumerate() {
+                        *out = tilted(face_averaged[first + l], tilts[l].tilt, 1.0).to_array();
+                        *ratio = tilts[l].ratio;
+                    }
+                }
+            });
         let (once, ratios) = (&*once, &*ratios);
         // The first pass's S came from face-averaged normals, whose first-order error it
         // passes on to δ through the ring's asymmetry; fitted again on its output, that error
@@ -691,19 +701,47 @@ impl SurfaceMesh {
         // region, not of one vertex: a jittered vertex whose face-averaged normal happens to
         // be nearly right has a small tilt of its own, so the share follows the largest
         // ratio in the ring.
-        par_for_each_pair_mut(&mut normals, rounding, |v, normal, rounding| {
-            let ring_ratio = self
-                .neighbors(v)
-                .iter()
-                .fold(ratios[v], |max, &j| max.max(ratios[j as usize]));
-            let share = tilt_share(ring_ratio);
-            if share > 0.0 {
-                let again = self.tilt_at(v, |j| Vec3::from_array(once[j]));
-                let refined = tilted(Vec3::from_array(once[v]), again.tilt, 1.0);
-                *normal = tilted(*normal, refined - *normal, share);
-                *rounding = share * self.rounding_share(v, &again);
-            }
-        });
+        // The vertices that take a share are refitted eight at a time.
+        let refit =
+            |pending: &[(usize, f32)], normals: &mut [Vec3], rounding: &mut [f32], start| {
+                let mut vertices = [0; BATCH];
+                for (slot, &(v, _)) in vertices.iter_mut().zip(pending) {
+                    *slot = v;
+                }
+                let vertices = &vertices[..pending.len()];
+                let tilts = self.normal_tilts(vertices, |j| Vec3::from_array(once[j]));
+                for (&(v, share), again) in pending.iter().zip(&tilts) {
+                    let refined = tilted(Vec3::from_array(once[v]), again.tilt, 1.0);
+                    let normal = &mut normals[v - start];
+                    *normal = tilted(*normal, refined - *normal, share);
+                    rounding[v - start] = share * self.rounding_share(v, again);
+                }
+            };
+        normals
+            .par_chunks_mut(PARALLEL_MIN)
+            .zip(rounding.par_chunks_mut(PARALLEL_MIN))
+            .enumerate()
+            .for_each(|(chunk, (normals, rounding))| {
+                let start = chunk * PARALLEL_MIN;
+                let mut pending = Vec::with_capacity(BATCH);
+                for v in start..start + normals.len() {
+                    let ring_ratio = self
+                        .neighbors(v)
+                        .iter()
+                        .fold(ratios[v], |max, &j| max.max(ratios[j as usize]));
+                    let share = tilt_share(ring_ratio);
+                    if share > 0.0 {
+                        pending.push((v, share));
+                        if pending.len() == BATCH {
+                            refit(&pending, normals, rounding, start);
+                            pending.clear();
+                        }
+                    }
+                }
+                if !pending.is_empty() {
+                    refit(&pending, normals, rounding, start);
+                }
+            });
         if !rounding.iter().any(|&share| share > 0.0) {
             return normals;
         }
@@ -827,43 +865,15 @@ impl SurfaceMesh {
         intercept
     }
 
-    /// [`normal_tilt`](Self::normal_tilt) at `v` in the frame of its own normal, as
-    /// `normal` gives it for every vertex; none for a zero normal.
-    #[inline(always)]
-    fn tilt_at(&self, v: usize, normal: impl Fn(usize) -> Vec3) -> Tilt {
-        let own = normal(v);
-        if own == Vec3::ZERO {
-            return Tilt::default();
-        }
-        self.normal_tilt(v, &Frame::new(own), normal)
-    }
-
-    /// The tangent vector δ that levels `v`'s plane (`frame`, with every vertex's normal as
-    /// `normal` gives it: face-averaged, or the first fit's) against its 1-ring
-    /// ([`refined_normals`](Self::refined_normals)), and
-    /// `|δ| / (h·|S|)`, h being the ring's RMS edge length; zero where the ring does not
-    /// span the plane.
-    ///
-    /// One pass over the ring gathers the moments of two weighted least-squares fits (weights
-    /// 1/|t|², so near and far neighbours count alike): S from the normal differences,
-    /// `(n_j − n)·(u, w) ≈ S t`, whose error is first order like the normals' and enters the
-    /// tilt only through the ring's asymmetry; then δ from the heights, which are linear in
-    /// S, so the third moments of t carry S in without a second pass. (S from the per-face
-    /// Rusinkiewicz fits instead gives the same errors to 3 % on every family, and costs a
-    /// face-major pass more: measured on the 524,288-vertex jittered torus, 118 ms for this
-    /// fit against 85 + 100 ms.)
-    #[inline(always)]
+    /// [`normal_tilts`](Self::normal_tilts) at one vertex, in `frame`, one neighbour at a
+    /// time: the reference the batched accumulation is tested against.
+    #[cfg(test)]
     fn normal_tilt(&self, v: usize, frame: &Frame, normal: impl Fn(usize) -> Vec3) -> Tilt {
         // In f32: offsets are the input coordinates' exact differences (`offset`), and heights
         // of O(κh²) keep a relative precision of about 1e-6 there, far below what the tilt
         // changes.
         let ring = self.neighbors(v);
-        // Weighted moments: second (tt), heights (th), third (ttt), normal differences (tg).
-        let (mut uu, mut uw, mut ww) = (0.0f32, 0.0, 0.0);
-        let (mut uh, mut wh) = (0.0f32, 0.0);
-        let (mut uuu, mut uuw, mut uww, mut www) = (0.0f32, 0.0, 0.0, 0.0);
-        let (mut ugu, mut wgu, mut ugw, mut wgw) = (0.0f32, 0.0, 0.0, 0.0);
-        let mut sum_sq = 0.0f32;
+        let mut m = TiltMoments::default();
         for &j in ring {
             let d = self.offset(v, j as usize);
             let (u, w) = (d.dot(frame.u), d.dot(frame.w));
@@ -871,55 +881,26 @@ impl SurfaceMesh {
             if t2 <= 0.0 {
                 continue;
             }
-            sum_sq += t2;
+            m.sum_sq += t2;
             let (h, other) = (d.dot(frame.n), normal(j as usize));
             let (gu, gw) = (other.dot(frame.u), other.dot(frame.w));
             let weight = 1.0 / t2;
             let (wu, wv) = (weight * u, weight * w);
-            uu += wu * u;
-            uw += wu * w;
-            ww += wv * w;
-            uh += wu * h;
-            wh += wv * h;
-            uuu += wu * u * u;
-            uuw += wu * u * w;
-            uww += wu * w * w;
-            www += wv * w * w;
-            ugu += wu * gu;
-            wgu += wv * gu;
-            ugw += wu * gw;
-            wgw += wv * gw;
+            m.uu += wu * u;
+            m.uw += wu * w;
+            m.ww += wv * w;
+            m.uh += wu * h;
+            m.wh += wv * h;
+            m.uuu += wu * u * u;
+            m.uuw += wu * u * w;
+            m.uww += wu * w * w;
+            m.www += wv * w * w;
+            m.ugu += wu * gu;
+            m.wgu += wv * gu;
+            m.ugw += wu * gw;
+            m.wgw += wv * gw;
         }
-        let edge = (sum_sq / ring.len().max(1) as f32).sqrt();
-        let det = uu * ww - uw * uw;
-        // The weighted moments are at most the neighbour count; a ring along one line leaves
-        // the tilt across it undetermined.
-        if det <= 1e-4 * (uu + ww) * (uu + ww) {
-            return Tilt::default();
-        }
-        // S = [a b; b c] minimising Σ w |S t − g|²: the normal equations
-        // [uu uw 0; uw uu+ww uw; 0 uw ww] (a, b, c) = (ugu, wgu + ugw, wgw), by Cramer's rule
-        // in f64 (their determinant is det × (uu + ww)).
-        let (m11, m12, m22) = (f64::from(uu), f64::from(uw), f64::from(ww));
-        let (r1, r2, r3) = (f64::from(ugu), f64::from(wgu + ugw), f64::from(wgw));
-        let inverse = 1.0 / (f64::from(det) * (m11 + m22));
-        let a = ((r1 * ((m11 + m22) * m22 - m12 * m12)) - m12 * (r2 * m22 - r3 * m12)) * inverse;
-        let b = (m11 * (r2 * m22 - r3 * m12) - r1 * m12 * m22) * inverse;
-        let c = (m11 * ((m11 + m22) * r3 - m12 * r2) + m12 * m12 * (r1 - r3)) * inverse;
-        let (a, b, c) = (a as f32, b as f32, c as f32);
-        // The heights left once the curvature is accounted for are −δ·t, to second order.
-        let b1 = -(uh + 0.5 * (a * uuu + 2.0 * b * uuw + c * uww));
-        let b2 = -(wh + 0.5 * (a * uuw + 2.0 * b * uww + c * www));
-        let inverse = 1.0 / det;
-        let tilt =
-            frame.u * ((b1 * ww - b2 * uw) * inverse) + frame.w * ((uu * b2 - uw * b1) * inverse);
-        let curvature = (a * a + 2.0 * b * b + c * c).sqrt();
-        Tilt {
-            tilt,
-            ratio: tilt.length() / (edge * curvature + f32::MIN_POSITIVE),
-            edge,
-            curvature,
-        }
+        m.tilt(frame, ring.len())
     }
 
     /// Per-vertex Rusinkiewicz tensors as world tensors tangent to each of `normals`: the
@@ -1410,7 +1391,7 @@ struct RingEdges {
     mean: f64,
 }
 
-/// What [`SurfaceMesh::normal_tilt`] finds at a vertex: the tangent correction δ of its
+/// What [`SurfaceMesh::normal_tilts`] finds at a vertex: the tangent correction δ of its
 /// normal, `|δ| / (h·|S|)`, the ring's RMS edge length h and the fitted curvature |S|
 /// (Frobenius norm). All zero where the ring does not span the plane.
 #[derive(Debug, Clone, Copy, Default)]
@@ -1451,6 +1432,83 @@ impl<'a, T> Before<'a, T> {
 struct NoiseAverages {
     tensors: Vec<Packed>,
     share: Vec<f32>,
+}
+
+/// The weighted moments of [`SurfaceMesh::normal_tilts`]'s two fits over a ring (weights
+/// 1/|t|²): second (tt), heights (th), third (ttt), normal differences (tg), and the sum of
+/// |t|² for the RMS edge, one vertex at a time: the reference for the batched
+/// accumulation, which must give the same bits.
+#[cfg(test)]
+#[derive(Debug, Clone, Copy, Default)]
+struct TiltMoments {
+    uu: f32,
+    uw: f32,
+    ww: f32,
+    uh: f32,
+    wh: f32,
+    uuu: f32,
+    uuw: f32,
+    uww: f32,
+    www: f32,
+    ugu: f32,
+    wgu: f32,
+    ugw: f32,
+    wgw: f32,
+    sum_sq: f32,
+}
+
+#[cfg(test)]
+impl TiltMoments {
+    /// The tilt in `frame` from these moments over a ring of `ring_len` neighbours.
+    #[inline(always)]
+    fn tilt(&self, frame: &Frame, ring_len: usize) -> Tilt {
+        let Self {
+            uu,
+            uw,
+            ww,
+            uh,
+            wh,
+            uuu,
+            uuw,
+            uww,
+            www,
+            ugu,
+            wgu,
+            ugw,
+            wgw,
+            ..
+        } = *self;
+        let edge = (self.sum_sq / ring_len.max(1) as f32).sqrt();
+        let det = uu * ww - uw * uw;
+        // The weighted moments are at most the neighbour count; a ring along one line leaves
+        // the tilt across it undetermined.
+        if det <= 1e-4 * (uu + ww) * (uu + ww) {
+            return Tilt::default();
+        }
+        // S = [a b; b c] minimising Σ w |S t − g|²: the normal equations
+        // [uu uw 0; uw uu+ww uw; 0 uw ww] (a, b, c) = (ugu, wgu + ugw, wgw), by Cramer's rule
+        // in f64 (their determinant is det × (uu + ww)).
+        let (m11, m12, m22) = (f64::from(uu), f64::from(uw), f64::from(ww));
+        let (r1, r2, r3) = (f64::from(ugu), f64::from(wgu + ugw), f64::from(wgw));
+        let inverse = 1.0 / (f64::from(det) * (m11 + m22));
+        let a = ((r1 * ((m11 + m22) * m22 - m12 * m12)) - m12 * (r2 * m22 - r3 * m12)) * inverse;
+        let b = (m11 * (r2 * m22 - r3 * m12) - r1 * m12 * m22) * inverse;
+        let c = (m11 * ((m11 + m22) * r3 - m12 * r2) + m12 * m12 * (r1 - r3)) * inverse;
+        let (a, b, c) = (a as f32, b as f32, c as f32);
+        // The heights left once the curvature is accounted for are −δ·t, to second order.
+        let b1 = -(uh + 0.5 * (a * uuu + 2.0 * b * uuw + c * uww));
+        let b2 = -(wh + 0.5 * (a * uuw + 2.0 * b * uww + c * www));
+        let inverse = 1.0 / det;
+        let tilt =
+            frame.u * ((b1 * ww - b2 * uw) * inverse) + frame.w * ((uu * b2 - uw * b1) * inverse);
+        let curvature = (a * a + 2.0 * b * b + c * c).sqrt();
+        Tilt {
+            tilt,
+            ratio: tilt.length() / (edge * curvature + f32::MIN_POSITIVE),
+            edge,
+            curvature,
+        }
+    }
 }
 
 /// A vertex's tangent frame in f32.
@@ -1626,6 +1684,49 @@ mod tests {
 
     /// A jittered torus of 73,728 vertices: several [`VERTEX_CHUNK`]s, with the ragged chunk
     /// borders the spatial order leaves on a jittered mesh.
+    #[test]
+    fn batched_tilts_are_the_one_vertex_tilts() {
+        // Jittered, with rims and a hole: rings of several lengths, so lanes finish at
+        // different steps; one zero normal; batches of consecutive and of scattered vertices,
+        // full and partial.
+        let (positions, indices) = crate::shapes::holed_cylinder(11);
+        let mesh = SurfaceMesh::new(&positions, &indices).expect("valid mesh");
+        let n = mesh.vertex_count();
+        let mut normals = mesh.normals().to_vec();
+        normals[5] = Vec3::ZERO;
+        let lengths: std::collections::BTreeSet<usize> =
+            (0..n).map(|v| mesh.neighbors(v).len()).collect();
+        assert!(lengths.len() >= 3, "ring lengths {lengths:?}");
+        let consecutive = (0..n).collect::<Vec<_>>();
+        let scattered = (0..n).step_by(37).chain([5, n - 1]).collect::<Vec<_>>();
+        let bits = |t: &Tilt| {
+            [t.tilt.x, t.tilt.y, t.tilt.z, t.ratio, t.edge, t.curvature].map(f32::to_bits)
+        };
+        let mut nonzero = 0;
+        for order in [consecutive, scattered] {
+            for (k, vertices) in order.chunks(BATCH).enumerate() {
+                // Every third batch is cut short, so some lanes are never used.
+                let vertices = &vertices[..if k % 3 == 2 {
+                    3.min(vertices.len())
+                } else {
+                    vertices.len()
+                }];
+                let tilts = mesh.normal_tilts(vertices, |j| normals[j]);
+                for (l, tilt) in tilts.iter().enumerate() {
+                    let expected = match vertices.get(l) {
+                        Some(&v) if normals[v] != Vec3::ZERO => {
+                            mesh.normal_tilt(v, &Frame::new(normals[v]), |j| normals[j])
+                        }
+                        _ => Tilt::default(),
+                    };
+                    assert_eq!(bits(tilt), bits(&expected), "lane {l} of {vertices:?}");
+                    nonzero += usize::from(tilt.ratio != 0.0);
+                }
+            }
+        }
+        assert!(nonzero > n / 2, "only {nonzero} tilts computed");
+    }
+
     fn torus_of_several_chunks() -> crate::shapes::TestSurface {
         tessellate(
             Surface::Torus {

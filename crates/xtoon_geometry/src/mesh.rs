@@ -733,25 +733,6 @@ pub(crate) fn par_for_each_mut<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T)
         });
 }
 
-/// Calls `f(v, &mut first[v], &mut second[v])` for every vertex, in parallel chunks: one
-/// pass filling two per-vertex arrays.
-pub(crate) fn par_for_each_pair_mut<A: Send, B: Send>(
-    first: &mut [A],
-    second: &mut [B],
-    f: impl Fn(usize, &mut A, &mut B) + Sync + Send,
-) {
-    first
-        .par_chunks_mut(PARALLEL_MIN)
-        .zip(second.par_chunks_mut(PARALLEL_MIN))
-        .enumerate()
-        .for_each(|(chunk, (first, second))| {
-            let start = chunk * PARALLEL_MIN;
-            for ((v, a), b) in (start..).zip(first).zip(second) {
-                f(v, a, b);
-            }
-        });
-}
-
 /// Bits per axis of the coarse grid along whose Morton curve surface vertices are numbered:
 /// 1024 cells along each side of the bounding box, about one vertex per cell at 2M vertices.
 const ORDER_BITS: u32 = 10;

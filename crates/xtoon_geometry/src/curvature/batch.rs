@@ -16,7 +16,7 @@ use std::ops::{Add, Mul, Range, Sub};
 use glam::Vec3;
 use wide::{CmpGt, CmpLe, f32x8, f64x4};
 
-use super::{FaceFit, Sym};
+use super::{FaceFit, Frame, Sym, Tilt};
 use crate::mesh::SurfaceMesh;
 
 /// Faces per batch: the lanes of an `f32x8`.
@@ -181,32 +181,35 @@ fn solve_fit(uu: f64x4, uv: f64x4, vv: f64x4, rhs: [f64x4; 3]) -> [f64x4; 3] {
     ]
 }
 
+/// The eight f32 lanes as two halves of four f64 lanes, exactly.
+#[inline(always)]
+fn halves(x: f32x8) -> [f64x4; 2] {
+    let x = x.to_array();
+    let x = |i: usize| f64::from(x[i]);
+    [
+        f64x4::new([x(0), x(1), x(2), x(3)]),
+        f64x4::new([x(4), x(5), x(6), x(7)]),
+    ]
+}
+/// Eight f32 lanes from two halves of four f64 lanes, each rounded to f32.
+#[inline(always)]
+fn joined([lo, hi]: [f64x4; 2]) -> f32x8 {
+    let (lo, hi) = (lo.to_array(), hi.to_array());
+    f32x8::new([
+        lo[0] as f32,
+        lo[1] as f32,
+        lo[2] as f32,
+        lo[3] as f32,
+        hi[0] as f32,
+        hi[1] as f32,
+        hi[2] as f32,
+        hi[3] as f32,
+    ])
+}
+
 /// Eight lanes of f32 solved as two halves of four f64 lanes.
 #[inline(always)]
 fn solve_fit_f32(uu: f32x8, uv: f32x8, vv: f32x8, rhs: [f32x8; 3]) -> [f32x8; 3] {
-    #[inline(always)]
-    fn halves(x: f32x8) -> [f64x4; 2] {
-        let x = x.to_array();
-        let x = |i: usize| f64::from(x[i]);
-        [
-            f64x4::new([x(0), x(1), x(2), x(3)]),
-            f64x4::new([x(4), x(5), x(6), x(7)]),
-        ]
-    }
-    #[inline(always)]
-    fn joined([lo, hi]: [f64x4; 2]) -> f32x8 {
-        let (lo, hi) = (lo.to_array(), hi.to_array());
-        f32x8::new([
-            lo[0] as f32,
-            lo[1] as f32,
-            lo[2] as f32,
-            lo[3] as f32,
-            hi[0] as f32,
-            hi[1] as f32,
-            hi[2] as f32,
-            hi[3] as f32,
-        ])
-    }
     let (uu, uv, vv) = (halves(uu), halves(uv), halves(vv));
     let rhs = [halves(rhs[0]), halves(rhs[1]), halves(rhs[2])];
     let lo = solve_fit(uu[0], uv[0], vv[0], [rhs[0][0], rhs[1][0], rhs[2][0]]);
@@ -401,4 +404,174 @@ impl SurfaceMesh {
             }
         }
     }
+
+    /// For each of up to [`BATCH`] `vertices` `v`, the tangent vector δ that levels `v`'s
+    /// plane (in the frame of its own normal, every vertex's normal as `normal` gives it:
+    /// face-averaged, or the first fit's) against its 1-ring
+    /// ([`refined_normals`](Self::refined_normals)), and `|δ| / (h·|S|)`, h being the ring's
+    /// RMS edge length; zero where the ring does not span the plane or the normal is zero.
+    /// Lanes past `vertices.len()` are zero.
+    ///
+    /// One pass over the ring gathers the moments of two weighted least-squares fits (weights
+    /// 1/|t|², so near and far neighbours count alike): S from the normal differences,
+    /// `(n_j − n)·(u, w) ≈ S t`, whose error is first order like the normals' and enters the
+    /// tilt only through the ring's asymmetry; then δ from the heights, which are linear in
+    /// S, so the third moments of t carry S in without a second pass. (S from the per-face
+    /// Rusinkiewicz fits instead gives the same errors to 3 % on every family, and costs a
+    /// face-major pass more: measured on the 524,288-vertex jittered torus, 118 ms for this
+    /// fit against 85 + 100 ms.)
+    ///
+    /// Lane `l` walks vertex `l`'s ring, eight rings side by side; a lane whose ring is done
+    /// (or whose neighbour coincides with it in the plane) adds nothing, so each lane sums in
+    /// its ring's order and gives the bits of a one-vertex walk.
+    pub(super) fn normal_tilts(
+        &self,
+        vertices: &[usize],
+        normal: impl Fn(usize) -> Vec3,
+    ) -> [Tilt; BATCH] {
+        let mut tilts = [Tilt::default(); BATCH];
+        let mut frames = [(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO); BATCH];
+        let mut own = [Vec3::ZERO; BATCH];
+        let mut rings: [&[u32]; BATCH] = [&[]; BATCH];
+        for (l, &v) in vertices.iter().enumerate() {
+            let n = normal(v);
+            if n == Vec3::ZERO {
+                continue;
+            }
+            let frame = Frame::new(n);
+            frames[l] = (frame.u, frame.w, frame.n);
+            own[l] = self.positions[v];
+            rings[l] = self.neighbors(v);
+        }
+        let longest = rings.iter().map(|r| r.len()).max().unwrap_or(0);
+        let (fu, fw, fn_) = (
+            V3::gather(&frames.map(|f| f.0)),
+            V3::gather(&frames.map(|f| f.1)),
+            V3::gather(&frames.map(|f| f.2)),
+        );
+        let origin = V3::gather(&own);
+        let inverse_scale = f32x8::splat(self.inverse_scale_f32);
+        let zero = f32x8::ZERO;
+        let mut m = [zero; 14];
+        for k in 0..longest {
+            // A finished lane reads its own position and a zero normal: t = 0, skipped.
+            let mut position = own;
+            let mut other = [Vec3::ZERO; BATCH];
+            for l in 0..BATCH {
+                if let Some(&j) = rings[l].get(k) {
+                    position[l] = self.positions[j as usize];
+                    other[l] = normal(j as usize);
+                }
+            }
+            let d = (V3::gather(&position) - origin) * inverse_scale;
+            let other = V3::gather(&other);
+            let (u, w) = (d.dot(fu), d.dot(fw));
+            let t2 = u * u + w * w;
+            let skip = t2.cmp_le(zero);
+            let (h, gu, gw) = (d.dot(fn_), other.dot(fu), other.dot(fw));
+            let weight = f32x8::ONE / t2;
+            let (wu, wv) = (weight * u, weight * w);
+            let terms = [
+                wu * u,
+                wu * w,
+                wv * w,
+                wu * h,
+                wv * h,
+                wu * u * u,
+                wu * u * w,
+                wu * w * w,
+                wv * w * w,
+                wu * gu,
+                wv * gu,
+                wu * gw,
+                wv * gw,
+                t2,
+            ];
+            for (sum, term) in m.iter_mut().zip(terms) {
+                *sum = skip.blend(*sum, *sum + term);
+            }
+        }
+        let mut ring_len = [1.0f32; BATCH];
+        for (len, ring) in ring_len.iter_mut().zip(&rings) {
+            *len = ring.len().max(1) as f32;
+        }
+        let (tilt, ratio, edge, curvature) = tilts_from_moments(&m, fu, fw, f32x8::new(ring_len));
+        let (tilt, ratio) = (
+            (tilt.x.to_array(), tilt.y.to_array(), tilt.z.to_array()),
+            ratio.to_array(),
+        );
+        let (edge, curvature) = (edge.to_array(), curvature.to_array());
+        for l in 0..vertices.len() {
+            if frames[l].2 != Vec3::ZERO {
+                tilts[l] = Tilt {
+                    tilt: Vec3::new(tilt.0[l], tilt.1[l], tilt.2[l]),
+                    ratio: ratio[l],
+                    edge: edge[l],
+                    curvature: curvature[l],
+                };
+            }
+        }
+        tilts
+    }
+}
+
+/// [`TiltMoments::tilt`] in eight lanes, operation for operation (so with the same bits):
+/// the tilt in the frames `(u, w)`, its ratio, the RMS edge and |S|, all zero in a lane whose
+/// ring does not span its plane.
+#[inline(always)]
+fn tilts_from_moments(m: &[f32x8; 14], u: V3, w: V3, ring_len: f32x8) -> (V3, f32x8, f32x8, f32x8) {
+    let [
+        uu,
+        uw,
+        ww,
+        uh,
+        wh,
+        uuu,
+        uuw,
+        uww,
+        www,
+        ugu,
+        wgu,
+        ugw,
+        wgw,
+        sum_sq,
+    ] = *m;
+    let edge = (sum_sq / ring_len).sqrt();
+    let det = uu * ww - uw * uw;
+    let undetermined = det.cmp_le(f32x8::splat(1e-4) * (uu + ww) * (uu + ww));
+    let [uu2, uw2, ww2] = [halves(uu), halves(uw), halves(ww)];
+    let [r1, r2, r3] = [halves(ugu), halves(wgu + ugw), halves(wgw)];
+    let det2 = halves(det);
+    let mut abc = [[f64x4::ZERO; 2]; 3];
+    for h in 0..2 {
+        let (m11, m12, m22) = (uu2[h], uw2[h], ww2[h]);
+        let (r1, r2, r3) = (r1[h], r2[h], r3[h]);
+        let inverse = f64x4::ONE / (det2[h] * (m11 + m22));
+        abc[0][h] =
+            ((r1 * ((m11 + m22) * m22 - m12 * m12)) - m12 * (r2 * m22 - r3 * m12)) * inverse;
+        abc[1][h] = (m11 * (r2 * m22 - r3 * m12) - r1 * m12 * m22) * inverse;
+        abc[2][h] = (m11 * ((m11 + m22) * r3 - m12 * r2) + m12 * m12 * (r1 - r3)) * inverse;
+    }
+    let [a, b, c] = abc.map(joined);
+    let (half, two) = (f32x8::splat(0.5), f32x8::splat(2.0));
+    // Negated by the sign bit, as scalar negation is (wide's `-x` is `0 − x`, which loses a
+    // zero's sign).
+    let negated = |x: f32x8| x ^ f32x8::splat(-0.0);
+    let b1 = negated(uh + half * (a * uuu + two * b * uuw + c * uww));
+    let b2 = negated(wh + half * (a * uuw + two * b * uww + c * www));
+    let inverse = f32x8::ONE / det;
+    let tilt = u * ((b1 * ww - b2 * uw) * inverse) + w * ((uu * b2 - uw * b1) * inverse);
+    let curvature = (a * a + two * b * b + c * c).sqrt();
+    let ratio = tilt.dot(tilt).sqrt() / (edge * curvature + f32x8::splat(f32::MIN_POSITIVE));
+    let zero = V3 {
+        x: f32x8::ZERO,
+        y: f32x8::ZERO,
+        z: f32x8::ZERO,
+    };
+    (
+        V3::select(undetermined, zero, tilt),
+        undetermined.blend(f32x8::ZERO, ratio),
+        undetermined.blend(f32x8::ZERO, edge),
+        undetermined.blend(f32x8::ZERO, curvature),
+    )
 }
