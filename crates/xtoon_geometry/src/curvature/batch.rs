@@ -515,9 +515,9 @@ impl SurfaceMesh {
     }
 }
 
-/// [`TiltMoments::tilt`] in eight lanes, operation for operation (so with the same bits):
-/// the tilt in the frames `(u, w)`, its ratio, the RMS edge and |S|, all zero in a lane whose
-/// ring does not span its plane.
+/// The one-vertex tilt from its moments (`TiltMoments::tilt`, the test reference) in eight
+/// lanes, operation for operation (so with the same bits): the tilt in the frames `(u, w)`,
+/// its ratio, the RMS edge and |S|, all zero in a lane whose ring does not span its plane.
 #[inline(always)]
 fn tilts_from_moments(m: &[f32x8; 14], u: V3, w: V3, ring_len: f32x8) -> (V3, f32x8, f32x8, f32x8) {
     let [
