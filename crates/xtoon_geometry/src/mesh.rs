@@ -917,13 +917,12 @@ fn weld_positions(
         morton(cell) << 32 | i as u64
     });
     // Stable, so each coarse cell's vertices stay in input order.
-    let sorted = radix_sort_high(keys, 3 * ORDER_BITS);
+    let mut sorted = radix_sort_high(keys, 3 * ORDER_BITS);
 
     // Clusters in coarse-cell order, within a cell by weld cell; each cluster's first vertex
     // (its lowest input index) represents it. Blocks of cells are numbered in parallel, each
     // from zero, then shifted by the clusters of the blocks before: the same numbering as one
     // walk, on any number of threads.
-    let mut sorted = sorted;
     let cell_of = |e: u64| e >> 32;
     let cluster_in_block = |e: u64| (e >> 32) as u32;
     let mut block_lengths = Vec::with_capacity(n.div_ceil(VERTEX_CHUNK));

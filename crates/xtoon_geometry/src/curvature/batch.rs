@@ -429,6 +429,8 @@ impl SurfaceMesh {
         vertices: &[usize],
         normal: impl Fn(usize) -> Vec3,
     ) -> [Tilt; BATCH] {
+        // In f32, as the one-vertex fit: offsets are the input coordinates' exact differences
+        // (`SurfaceMesh::offset`), and heights of O(κh²) keep a relative precision of about 1e-6.
         let mut tilts = [Tilt::default(); BATCH];
         let mut frames = [(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO); BATCH];
         let mut own = [Vec3::ZERO; BATCH];
