@@ -522,22 +522,10 @@ impl SurfaceMesh {
 /// its ratio, the RMS edge and |S|, all zero in a lane whose ring does not span its plane.
 #[inline(always)]
 fn tilts_from_moments(m: &[f32x8; 14], u: V3, w: V3, ring_len: f32x8) -> (V3, f32x8, f32x8, f32x8) {
-    let [
-        uu,
-        uw,
-        ww,
-        uh,
-        wh,
-        uuu,
-        uuw,
-        uww,
-        www,
-        ugu,
-        wgu,
-        ugw,
-        wgw,
-        sum_sq,
-    ] = *m;
+    // Second moments (tt), heights (th), third moments (ttt), normal differences (tg).
+    let (uu, uw, ww, uh, wh) = (m[0], m[1], m[2], m[3], m[4]);
+    let (uuu, uuw, uww, www) = (m[5], m[6], m[7], m[8]);
+    let (ugu, wgu, ugw, wgw, sum_sq) = (m[9], m[10], m[11], m[12], m[13]);
     let edge = (sum_sq / ring_len).sqrt();
     let det = uu * ww - uw * uw;
     let undetermined = det.cmp_le(f32x8::splat(1e-4) * (uu + ww) * (uu + ww));
