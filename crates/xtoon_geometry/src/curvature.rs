@@ -702,21 +702,19 @@ impl SurfaceMesh {
         // be nearly right has a small tilt of its own, so the share follows the largest
         // ratio in the ring.
         // The vertices that take a share are refitted eight at a time.
-        let refit =
-            |pending: &[(usize, f32)], normals: &mut [Vec3], rounding: &mut [f32], start| {
-                let mut vertices = [0; BATCH];
-                for (slot, &(v, _)) in vertices.iter_mut().zip(pending) {
-                    *slot = v;
-                }
-                let vertices = &vertices[..pending.len()];
-                let tilts = self.normal_tilts(vertices, |j| Vec3::from_array(once[j]));
-                for (&(v, share), again) in pending.iter().zip(&tilts) {
-                    let refined = tilted(Vec3::from_array(once[v]), again.tilt, 1.0);
-                    let normal = &mut normals[v - start];
-                    *normal = tilted(*normal, refined - *normal, share);
-                    rounding[v - start] = share * self.rounding_share(v, again);
-                }
-            };
+        let refit = |vertices: &[usize],
+                     shares: &[f32],
+                     normals: &mut [Vec3],
+                     rounding: &mut [f32],
+                     start: usize| {
+            let tilts = self.normal_tilts(vertices, |j| Vec3::from_array(once[j]));
+            for ((&v, &share), again) in vertices.iter().zip(shares).zip(&tilts) {
+                let refined = tilted(Vec3::from_array(once[v]), again.tilt, 1.0);
+                let normal = &mut normals[v - start];
+                *normal = tilted(*normal, refined - *normal, share);
+                rounding[v - start] = share * self.rounding_share(v, again);
+            }
+        };
         normals
             .par_chunks_mut(PARALLEL_MIN)
             .zip(rounding.par_chunks_mut(PARALLEL_MIN))
@@ -724,6 +722,7 @@ impl SurfaceMesh {
             .for_each(|(chunk, (normals, rounding))| {
                 let start = chunk * PARALLEL_MIN;
                 let mut pending = Vec::with_capacity(BATCH);
+                let mut shares = Vec::with_capacity(BATCH);
                 for v in start..start + normals.len() {
                     let ring_ratio = self
                         .neighbors(v)
@@ -731,15 +730,17 @@ impl SurfaceMesh {
                         .fold(ratios[v], |max, &j| max.max(ratios[j as usize]));
                     let share = tilt_share(ring_ratio);
                     if share > 0.0 {
-                        pending.push((v, share));
+                        pending.push(v);
+                        shares.push(share);
                         if pending.len() == BATCH {
-                            refit(&pending, normals, rounding, start);
+                            refit(&pending, &shares, normals, rounding, start);
                             pending.clear();
+                            shares.clear();
                         }
                     }
                 }
                 if !pending.is_empty() {
-                    refit(&pending, normals, rounding, start);
+                    refit(&pending, &shares, normals, rounding, start);
                 }
             });
         if !rounding.iter().any(|&share| share > 0.0) {
