@@ -28,6 +28,7 @@
 
 use std::borrow::Cow;
 use std::f64::consts::PI;
+use std::ops::Range;
 use std::str::FromStr;
 
 use glam::{DVec3, Vec3};
@@ -135,7 +136,7 @@ struct FaceFit {
 const SMOOTHING_RADIUS: f64 = 1.75;
 
 /// Where the raw tensor and its one-pass average K(T) disagree by less than this
-/// ([`disagreement`]), the default removes the average's own bias in full by twicing
+/// ([`disagreement`](batch::disagreement)), the default removes the average's own bias in full by twicing
 /// (Tukey 1977): `2 K(T) − K(K(T))`, whose kernel is flat to fourth order, so a smooth
 /// field keeps its values while the tessellation's vertex-to-vertex scatter is still
 /// averaged out ...
@@ -206,12 +207,8 @@ const TILT_KEEP: f32 = 0.006;
 /// vertices; jittered ones have a median of 0.018 at every resolution.
 const TILT_FULL: f32 = 0.015;
 
-/// How far a vertex's raw world tensor and its ring average (both tangent to the vertex's
-/// plane) disagree: their relative Frobenius distance. A few 1e-4 where the per-face fits
-/// agree (a regular, sliver or graded mesh, where averaging mostly adds its O(h²) bias),
-/// 1e-3 to 1 where they scatter (irregular tessellation, noise). Relative, so the choices
-/// made from it do not depend on the mesh's scale.
-#[inline(always)]
+/// [`batch::disagreement`] for one vertex: the test reference.
+#[cfg(test)]
 fn disagreement(raw: &Sym, averaged: &Sym) -> f32 {
     sym_norm(&sym_sub(raw, averaged)) / (sym_norm(raw) + sym_norm(averaged) + f32::MIN_POSITIVE)
 }
@@ -347,7 +344,7 @@ impl SurfaceMesh {
     /// vertex included) with weights `area_j · (1 − d²/R²)²`, R = [`SMOOTHING_RADIUS`] × the
     /// vertex's RMS edge length. A neighbour whose normal turns away by 90° or more lies
     /// across a crease or fold and is left out. From how much the raw tensor T and its
-    /// average K(T) [`disagree`](disagreement), each vertex takes `2 K(T) − K(K(T))` (they
+    /// average K(T) [`disagree`](batch::disagreement), each vertex takes `2 K(T) − K(K(T))` (they
     /// agree: regular, sliver, graded meshes, where K's bias dominates and twicing removes
     /// it), K(T) (irregular tessellations), or, where they disagree as much as noise makes
     /// them, a deeper average, K^5(T) ([`NOISE_AVERAGES`], [`noise_averages`](Self::noise_averages)):
@@ -420,12 +417,19 @@ impl SurfaceMesh {
         let (border, second, deep) = self.smoothed_averages(&planes, tensors);
         let inverse_scale = 1.0 / self.scale;
         let mut unused = vec![(); tensors.len()];
-        self.update_in_place(&border, tensors, &mut unused, |v, before, ()| {
-            let (k1, k2, _, _) =
-                self.last_pass(&planes, v, |j| before.get(j), &second, deep.as_ref());
-            let [k1, k2, mean, gauss] = output_values(k1, k2, inverse_scale);
-            [k1, k2, mean, gauss, 0.0, 0.0]
-        });
+        self.update_in_place(
+            &border,
+            tensors,
+            &mut unused,
+            |vertices, before, _, values| {
+                for v in vertices {
+                    let (k1, k2, _, _) =
+                        self.last_pass(&planes, v, |j| before.get(j), &second, deep.as_ref());
+                    let [k1, k2, mean, gauss] = output_values(k1, k2, inverse_scale);
+                    values.push([k1, k2, mean, gauss, 0.0, 0.0]);
+                }
+            },
+        );
     }
 
     /// The default estimator's last step at `v`, reading the first averages K(T) through
@@ -446,18 +450,25 @@ impl SurfaceMesh {
         }
         let [mut kuu, mut kuw, mut kww] = frame.tangent(&unpack(tensor(v)));
         let mut share = second[v];
-        // Where the input's f32 rounding, not the average's bias, dominates the raw fits,
-        // twicing gives way to more averaging.
-        if share < 0.0 {
-            let level = (kuu * kuu + 2.0 * kuw * kuw + kww * kww).sqrt();
-            share = share.max(self.rounding_second_share(v, level));
-        }
-        if share != 0.0 {
-            let deep_share = match deep {
-                Some(deep) if share > 0.0 => deep.share[v],
-                _ => 0.0,
-            };
-            let [suu, suw, sww] = self.with_smoothing_weights(planes, v, |ring_weights| {
+        // The ring's edge lengths serve both the rounding rule and the weights: one walk.
+        let smoothed = (share != 0.0).then(|| {
+            self.with_ring_scratch(v, |ring_weights| {
+                let edges = self.ring_lengths_squared(v, ring_weights);
+                // Where the input's f32 rounding, not the average's bias, dominates the raw
+                // fits, twicing gives way to more averaging.
+                if share < 0.0 {
+                    let level = (kuu * kuu + 2.0 * kuw * kuw + kww * kww).sqrt();
+                    share = share.max(self.rounding_second_share(v, &edges, level));
+                    if share == 0.0 {
+                        return None;
+                    }
+                }
+                self.smoothing_weights(planes, v, &edges, ring_weights);
+                let ring_weights = &*ring_weights;
+                let deep_share = match deep {
+                    Some(deep) if share > 0.0 => deep.share[v],
+                    _ => 0.0,
+                };
                 let again = || {
                     self.smoothing_sum_of(planes, &tensor, ring_weights, v)
                         .read(&frame)
@@ -466,15 +477,17 @@ impl SurfaceMesh {
                     self.smoothing_sum(planes, &deep.tensors, ring_weights, v)
                         .read(&frame)
                 };
-                match deep {
+                Some(match deep {
                     Some(deep) if deep_share == 1.0 => deeper(deep),
                     Some(deep) if deep_share > 0.0 => {
                         let (twice, deeper) = (again(), deeper(deep));
                         std::array::from_fn(|i| twice[i] + deep_share * (deeper[i] - twice[i]))
                     }
                     _ => again(),
-                }
-            });
+                })
+            })
+        });
+        if let Some(Some([suu, suw, sww])) = smoothed {
             kuu += share * (suu - kuu);
             kuw += share * (suw - kuw);
             kww += share * (sww - kww);
@@ -504,18 +517,20 @@ impl SurfaceMesh {
             .collect()
     }
 
-    /// Replaces each vertex's entry of `values` by `update(v, before, &mut extra[v])`, where
-    /// `before` reads any vertex's entry as it was before this pass: one array instead of
-    /// an input and an output. In parallel over [`VERTEX_CHUNK`]s: a chunk updates all of its
-    /// vertices into a per-thread buffer and then writes them back, reading other chunks'
-    /// vertices from a copy of the `border` ones ([`chunk_border`](Self::chunk_border)) made
-    /// first, so no vertex reads an updated entry where it needs the old one.
+    /// Replaces each vertex's entry of `values` by what `update(vertices, before, extra,
+    /// updated)` pushes onto `updated` for it: `vertices` is a run of up to [`BATCH`]
+    /// consecutive vertices, `extra` their entries of `extra`, and `before` reads any vertex's
+    /// entry as it was before this pass: one array instead of an input and an output. In
+    /// parallel over [`VERTEX_CHUNK`]s: a chunk updates all of its vertices into a per-thread
+    /// buffer and then writes them back, reading other chunks' vertices from a copy of the
+    /// `border` ones ([`chunk_border`](Self::chunk_border)) made first, so no vertex reads an
+    /// updated entry where it needs the old one.
     fn update_in_place<T: Copy + Send + Sync, E: Send>(
         &self,
         border: &[u32],
         values: &mut [T],
         extra: &mut [E],
-        update: impl Fn(usize, &Before<'_, T>, &mut E) -> T + Sync,
+        update: impl Fn(Range<usize>, &Before<'_, T>, &mut [E], &mut Vec<T>) + Sync,
     ) {
         let border_values: Vec<T> = border.par_iter().map(|&v| values[v as usize]).collect();
         values
@@ -531,16 +546,17 @@ impl SurfaceMesh {
                     border,
                     border_values: &border_values,
                 };
-                for (v, extra) in (start..).zip(extra.iter_mut()) {
-                    updated.push(update(v, &before, extra));
+                for (first, extra) in (start..).step_by(BATCH).zip(extra.chunks_mut(BATCH)) {
+                    update(first..first + extra.len(), &before, extra, updated);
                 }
+                debug_assert_eq!(updated.len(), own.len());
                 own.copy_from_slice(updated);
             });
     }
 
     /// Replaces the raw world tensors T (`tensors`) by their first ring average K(T) on
     /// `planes`, and returns per vertex what the second average adds from how much T and
-    /// K(T) [`disagree`](disagreement): −1 (twicing) to 1 (K(K(T)) or deeper), 0 for none.
+    /// K(T) [`disagree`](batch::disagreement): −1 (twicing) to 1 (K(K(T)) or deeper), 0 for none.
     /// In place ([`update_in_place`](Self::update_in_place), `border` its
     /// [`chunk_border`](Self::chunk_border)): two arrays of world tensors at once were the
     /// estimate's peak (24 bytes per vertex more).
@@ -553,13 +569,28 @@ impl SurfaceMesh {
         // Each pass computes its weights again (about 3 % of the time) rather than keeping
         // them: that would cost 24 bytes per vertex for the whole estimate.
         let mut second = vec![0.0f32; self.vertex_count()];
-        self.update_in_place(border, tensors, &mut second, |v, raw, second| {
-            let mean = self.ring_mean_of(planes, |j| raw.get(j), v);
-            let disagreement = disagreement(&unpack(raw.get(v)), &mean);
-            *second = share_between(disagreement, SCATTER, NOISE)
-                - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
-            pack(&mean)
-        });
+        // Eight vertices' sums are read out side by side: one at a time, the read-out's
+        // dependent divisions and square roots took 40 % of this pass.
+        self.update_in_place(
+            border,
+            tensors,
+            &mut second,
+            |vertices, raw, second, means| {
+                let mut sums: [Transport; BATCH] = Default::default();
+                let mut normals = [Vec3::ZERO; BATCH];
+                let mut raws = [[0.0; 8]; BATCH];
+                for (l, v) in vertices.clone().enumerate() {
+                    sums[l] = self.with_smoothing_weights(planes, v, |ring_weights| {
+                        self.smoothing_sum_of(planes, |j| raw.get(j), ring_weights, v)
+                    });
+                    normals[l] = planes.normals[v];
+                    raws[l] = unpack(raw.get(v));
+                }
+                let (mean, shares) = batch::first_averages(&sums, &normals, &raws);
+                means.extend_from_slice(&mean[..vertices.len()]);
+                second.copy_from_slice(&shares[..vertices.len()]);
+            },
+        );
         second
     }
 
@@ -585,7 +616,8 @@ impl SurfaceMesh {
             if second[v] <= 0.0 {
                 return 0.0;
             }
-            let edge = self.ring_edges_squared(v).mean.sqrt() as f32;
+            let edges = self.with_ring_scratch(v, |lengths| self.ring_lengths_squared(v, lengths));
+            let edge = edges.mean().sqrt() as f32;
             let resolution = edge * sym_norm(&unpack(&once[v]));
             1.0 - share_between(resolution, NOISE_RESOLVED, NOISE_UNRESOLVED)
         });
@@ -765,7 +797,9 @@ impl SurfaceMesh {
     }
 
     /// The least share of the second average (−1: twicing, up to 1: K(K(T))) that vertex `v`
-    /// takes for the f32 rounding of the input, `level` being |K(T)| (Frobenius norm). The
+    /// takes for the f32 rounding of the input, `edges` being its ring's
+    /// ([`ring_lengths_squared`](Self::ring_lengths_squared)) and `level` |K(T)| (Frobenius
+    /// norm). The
     /// rounding ε (half an ulp) perturbs the normal differences across the ring's shortest
     /// edge by about ε/h_min, a raw tensor by ε/h_min², relatively ε/(h_min² |K|); one
     /// average's relative bias is about (h |K|)², h the ring's RMS edge. Where the first
@@ -773,9 +807,8 @@ impl SurfaceMesh {
     /// keep noise that more averaging removes: on the 6:1 sliver cylinder (ratio median 10.6)
     /// the error was 0.036 % with twicing, 0.015 % with this (libigl 0.016 %).
     #[inline(always)]
-    fn rounding_second_share(&self, v: usize, level: f32) -> f32 {
-        let edges = self.ring_edges_squared(v);
-        let shape = edges.min * edges.mean * f64::from(level).powi(3);
+    fn rounding_second_share(&self, v: usize, edges: &RingEdges, level: f32) -> f32 {
+        let shape = edges.min * edges.mean() * f64::from(level).powi(3);
         let ratio = (self.input_rounding(v) / shape.max(f64::MIN_POSITIVE)) as f32;
         -1.0 + 2.0 * share_between(ratio, TWICE_ROUNDING_NONE, TWICE_ROUNDING_FULL)
     }
@@ -790,20 +823,22 @@ impl SurfaceMesh {
         original.abs().max_element() * f64::from(f32::EPSILON) * 0.5 / self.scale
     }
 
-    /// The shortest and the mean squared edge length of `v`'s 1-ring (`f64::MAX` and 0 for
-    /// an isolated vertex).
+    /// The squared length of each edge from `v` to its 1-ring, into `out` (aligned with
+    /// [`SurfaceMesh::neighbors`]), and the shortest and their sum.
     #[inline(always)]
-    fn ring_edges_squared(&self, v: usize) -> RingEdges {
+    fn ring_lengths_squared(&self, v: usize, out: &mut [f32]) -> RingEdges {
         let ring = self.neighbors(v);
         let (mut min, mut sum) = (f64::MAX, 0.0f64);
-        for &j in ring {
-            let d2 = f64::from(self.offset(v, j as usize).length_squared());
-            min = min.min(d2);
-            sum += d2;
+        for (slot, &j) in out.iter_mut().zip(ring) {
+            let d2 = self.offset(v, j as usize).length_squared();
+            *slot = d2;
+            min = min.min(f64::from(d2));
+            sum += f64::from(d2);
         }
         RingEdges {
             min,
-            mean: sum / ring.len().max(1) as f64,
+            sum,
+            count: ring.len(),
         }
     }
 
@@ -1006,8 +1041,7 @@ impl SurfaceMesh {
     }
 
     /// Runs `f` on the smoothing weights of `v`'s 1-ring
-    /// ([`fill_smoothing_weights`](Self::fill_smoothing_weights)), held on the stack for
-    /// rings of up to 32 vertices.
+    /// ([`smoothing_weights`](Self::smoothing_weights)).
     #[inline(always)]
     fn with_smoothing_weights<R>(
         &self,
@@ -1015,44 +1049,53 @@ impl SurfaceMesh {
         v: usize,
         f: impl FnOnce(&[f32]) -> R,
     ) -> R {
+        self.with_ring_scratch(v, |weights| {
+            let edges = self.ring_lengths_squared(v, weights);
+            self.smoothing_weights(planes, v, &edges, weights);
+            f(weights)
+        })
+    }
+
+    /// Runs `f` on one `f32` per 1-ring neighbour of `v`, held on the stack for rings of up
+    /// to 32 vertices.
+    #[inline(always)]
+    fn with_ring_scratch<R>(&self, v: usize, f: impl FnOnce(&mut [f32]) -> R) -> R {
         let len = self.neighbor_span(v).len();
         let mut stack = [0.0f32; 32];
         let mut heap = Vec::new();
-        let weights: &mut [f32] = if len <= stack.len() {
+        let scratch: &mut [f32] = if len <= stack.len() {
             &mut stack[..len]
         } else {
             heap.resize(len, 0.0);
             &mut heap
         };
-        self.fill_smoothing_weights(planes, v, weights);
-        f(weights)
+        f(scratch)
     }
 
-    /// Smoothing weight of each 1-ring neighbour of `v`, into `out` (aligned with
-    /// [`SurfaceMesh::neighbors`]): `area_j · (1 − d²/R²)²` within R = [`SMOOTHING_RADIUS`] ×
-    /// the ring's root-mean-square edge length, zero beyond it and across a fold (normals 90°
-    /// or more apart).
+    /// Turns the squared lengths `out` of `v`'s ring edges (and their `edges` summary, both
+    /// from [`ring_lengths_squared`](Self::ring_lengths_squared)) into the smoothing weight of
+    /// each neighbour: `area_j · (1 − d²/R²)²` within R = [`SMOOTHING_RADIUS`] × the ring's
+    /// root-mean-square edge length, zero beyond it and across a fold (normals 90° or more
+    /// apart).
     #[inline(always)]
-    fn fill_smoothing_weights(&self, planes: &TangentPlanes, v: usize, out: &mut [f32]) {
+    fn smoothing_weights(
+        &self,
+        planes: &TangentPlanes,
+        v: usize,
+        edges: &RingEdges,
+        out: &mut [f32],
+    ) {
         let normals = planes.normals;
         let ring = self.neighbors(v);
-        // Squared lengths first (kept in `out`): their mean sets the radius, and needs no
-        // square root.
-        let mut sum_sq = 0.0;
-        for (slot, &j) in out.iter_mut().zip(ring) {
-            let d2 = self.offset(v, j as usize).length_squared();
-            sum_sq += f64::from(d2);
-            *slot = d2;
-        }
-        let radius_sq = SMOOTHING_RADIUS * SMOOTHING_RADIUS * sum_sq / ring.len().max(1) as f64;
+        let radius_sq = SMOOTHING_RADIUS * SMOOTHING_RADIUS * edges.sum / edges.count.max(1) as f64;
         if radius_sq <= 0.0 {
             out.fill(0.0);
             return;
         }
-        let inv_radius_sq = (1.0 / radius_sq) as f32;
+        let inverse_radius_sq = (1.0 / radius_sq) as f32;
         for (slot, &j) in out.iter_mut().zip(ring) {
             let j = j as usize;
-            let falloff = 1.0 - *slot * inv_radius_sq;
+            let falloff = 1.0 - *slot * inverse_radius_sq;
             *slot = if falloff > 0.0 && normals[j].dot(normals[v]) > 0.0 {
                 (planes.areas[j] * f64::from(falloff * falloff)) as f32
             } else {
@@ -1349,7 +1392,7 @@ fn rotate_into_plane(u: DVec3, v: DVec3, from: DVec3, to: DVec3) -> (DVec3, DVec
     (u - bisector * u.dot(to), v - bisector * v.dot(to))
 }
 
-#[inline(always)]
+#[cfg(test)]
 fn sym_sub(a: &Sym, b: &Sym) -> Sym {
     (f32x8::from(*a) - f32x8::from(*b)).to_array()
 }
@@ -1386,10 +1429,20 @@ struct TangentPlanes<'a> {
     areas: &'a [f64],
 }
 
-/// Squared edge lengths of a 1-ring ([`SurfaceMesh::ring_edges_squared`]).
+/// Squared edge lengths of a 1-ring ([`SurfaceMesh::ring_lengths_squared`]): the shortest
+/// (`f64::MAX` for an isolated vertex), their sum and their count.
 struct RingEdges {
     min: f64,
-    mean: f64,
+    sum: f64,
+    count: usize,
+}
+
+impl RingEdges {
+    /// The mean squared edge length (0 for an isolated vertex).
+    #[inline(always)]
+    fn mean(&self) -> f64 {
+        self.sum / self.count.max(1) as f64
+    }
 }
 
 /// What [`SurfaceMesh::normal_tilts`] finds at a vertex: the tangent correction δ of its
@@ -1728,14 +1781,16 @@ mod tests {
         assert!(nonzero > n / 2, "only {nonzero} tilts computed");
     }
 
+    /// A jittered torus of three vertex chunks, the last one short, with a vertex count that
+    /// leaves a batch of the chunk-wise passes short too.
     fn torus_of_several_chunks() -> crate::shapes::TestSurface {
         tessellate(
             Surface::Torus {
                 major: 1.0,
                 minor: 0.4,
             },
-            384,
-            192,
+            385,
+            191,
             Tessellation::Jittered { amount: 0.5 },
             7,
         )
@@ -1807,22 +1862,38 @@ mod tests {
         assert!((0..mesh.vertex_count()).any(|v| limited.tensors[v] != everywhere[v]));
     }
 
-    /// [`SurfaceMesh::first_average`] overwrites the raw tensors chunk by chunk; every vertex,
-    /// those whose rings cross into other chunks included, must get what averaging a separate
-    /// copy of the raw tensors gives, bit for bit.
+    /// Adds noise of a fifth of an edge along the normals to a patch of `torus`, so that its
+    /// vertices read as noise to the default estimator.
+    fn add_noisy_patch(torus: &mut crate::shapes::TestSurface) {
+        let h = torus.mean_edge_length() as f32;
+        for (i, (p, n)) in torus.positions.iter_mut().zip(&torus.normals).enumerate() {
+            if p.x > 0.8 && p.y.abs() < 0.4 {
+                let pseudo_random = ((i as f32 * 12.9898).sin() * 43758.547).fract();
+                *p += *n * (0.2 * h * (pseudo_random - 0.5));
+            }
+        }
+    }
+
+    /// [`SurfaceMesh::first_average`] overwrites the raw tensors chunk by chunk, eight
+    /// vertices' read-outs at a time; every vertex, those whose rings cross into other chunks
+    /// and those of a short batch included, must get what averaging a separate copy of the
+    /// raw tensors one vertex at a time gives, bit for bit, and so must its second-average
+    /// share, on a mesh where the shares span twicing to noise.
     #[test]
     fn first_average_in_place_matches_averaging_a_copy() {
-        let torus = torus_of_several_chunks();
+        let mut torus = torus_of_several_chunks();
+        add_noisy_patch(&mut torus);
         let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
         let n = mesh.vertex_count();
         assert!(n > 2 * VERTEX_CHUNK, "{n} vertices: several chunks");
+        assert!(!n.is_multiple_of(BATCH), "{n} vertices: a short batch");
         let (normals, raw) = refined_and_raw(&mesh);
         let planes = TangentPlanes {
             normals: &normals,
             areas: mesh.point_areas(),
         };
         let mut in_place = raw.clone();
-        mesh.first_average(&planes, &mesh.chunk_border(), &mut in_place);
+        let second = mesh.first_average(&planes, &mesh.chunk_border(), &mut in_place);
         let crossing = (0..n)
             .filter(|&v| {
                 let chunk = v / VERTEX_CHUNK;
@@ -1833,11 +1904,22 @@ mod tests {
             .count();
         assert!(crossing > 0, "no ring crosses a chunk border");
         for (v, average) in in_place.iter().enumerate() {
-            assert_eq!(
-                *average,
-                pack(&mesh.ring_mean(&planes, &raw, v)),
-                "vertex {v}"
-            );
+            let mean = mesh.ring_mean(&planes, &raw, v);
+            assert_eq!(*average, pack(&mean), "vertex {v}");
+            let disagreement = disagreement(&unpack(&raw[v]), &mean);
+            let share = share_between(disagreement, SCATTER, NOISE)
+                - (1.0 - share_between(disagreement, TWICING_FULL, TWICING_NONE));
+            assert_eq!(second[v].to_bits(), share.to_bits(), "vertex {v}");
+        }
+        for (name, count) in [
+            ("twicing", second.iter().filter(|&&s| s == -1.0).count()),
+            (
+                "blend",
+                second.iter().filter(|&&s| s > -1.0 && s < 0.0).count(),
+            ),
+            ("noise", second.iter().filter(|&&s| s > 0.0).count()),
+        ] {
+            assert!(count > 0, "no vertex takes {name}");
         }
     }
 
@@ -1848,13 +1930,7 @@ mod tests {
     #[test]
     fn values_alone_match_the_full_estimate() {
         let mut torus = torus_of_several_chunks();
-        let h = torus.mean_edge_length() as f32;
-        for (i, (p, n)) in torus.positions.iter_mut().zip(&torus.normals).enumerate() {
-            if p.x > 0.8 && p.y.abs() < 0.4 {
-                let pseudo_random = ((i as f32 * 12.9898).sin() * 43758.547).fract();
-                *p += *n * (0.2 * h * (pseudo_random - 0.5));
-            }
-        }
+        add_noisy_patch(&mut torus);
         let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
         assert!(mesh.vertex_count() > 2 * VERTEX_CHUNK);
         for method in CurvatureMethod::ALL {

@@ -16,7 +16,9 @@ use std::ops::{Add, Mul, Range, Sub};
 use glam::Vec3;
 use wide::{CmpGt, CmpLe, f32x8, f64x4};
 
-use super::{FaceFit, Frame, Sym, Tilt};
+use super::{
+    FaceFit, Frame, NOISE, Packed, SCATTER, Sym, TWICING_FULL, TWICING_NONE, Tilt, Transport,
+};
 use crate::mesh::SurfaceMesh;
 
 /// Faces per batch: the lanes of an `f32x8`.
@@ -564,4 +566,101 @@ fn tilts_from_moments(m: &[f32x8; 14], u: V3, w: V3, ring_len: f32x8) -> (V3, f3
         undetermined.blend(f32x8::ZERO, edge),
         undetermined.blend(f32x8::ZERO, curvature),
     )
+}
+
+/// Component `i` of eight tensors (or sums) `rows` in lane `l` = row `l`.
+#[inline(always)]
+fn columns(rows: &[[f32; 8]; BATCH]) -> Sym8 {
+    let column = |i: usize| {
+        f32x8::new([
+            rows[0][i], rows[1][i], rows[2][i], rows[3][i], rows[4][i], rows[5][i], rows[6][i],
+            rows[7][i],
+        ])
+    };
+    [
+        column(0),
+        column(1),
+        column(2),
+        column(3),
+        column(4),
+        column(5),
+    ]
+}
+
+/// How far a vertex's raw world tensor and its ring average (both tangent to the vertex's
+/// plane) disagree: their relative Frobenius distance, for eight vertices. A few 1e-4 where
+/// the per-face fits agree (a regular, sliver or graded mesh, where averaging mostly adds its
+/// O(h²) bias), 1e-3 to 1 where they scatter (irregular tessellation, noise). Relative, so
+/// the choices made from it do not depend on the mesh's scale.
+#[inline(always)]
+pub(super) fn disagreement(raw: &Sym8, averaged: &Sym8) -> f32x8 {
+    let difference: Sym8 = std::array::from_fn(|i| raw[i] - averaged[i]);
+    sym_norm(&difference) / (sym_norm(raw) + sym_norm(averaged) + f32x8::splat(f32::MIN_POSITIVE))
+}
+
+/// Frobenius norm of eight symmetric tensors, lane by lane as `sym_norm`.
+#[inline(always)]
+fn sym_norm(m: &Sym8) -> f32x8 {
+    (m[0] * m[0]
+        + m[3] * m[3]
+        + m[5] * m[5]
+        + f32x8::splat(2.0) * (m[1] * m[1] + m[2] * m[2] + m[4] * m[4]))
+        .sqrt()
+}
+
+/// `share_between` in eight lanes.
+#[inline(always)]
+fn share_between(x: f32x8, low: f32, high: f32) -> f32x8 {
+    ((x - f32x8::splat(low)) / f32x8::splat(high - low))
+        .max(f32x8::ZERO)
+        .min(f32x8::ONE)
+}
+
+/// The read-out of the first average for eight vertices, lane by lane as the one-vertex
+/// code (operation for operation, so with the same bits): each sum's
+/// [`mean_in_plane`](Transport::mean_in_plane) for the vertex of unit normal `normals[l]`,
+/// and the second-average share that its [`disagreement`] with the raw
+/// tensor `raws[l]` gives.
+pub(super) fn first_averages(
+    sums: &[Transport; BATCH],
+    normals: &[Vec3; BATCH],
+    raws: &[Sym; BATCH],
+) -> ([Packed; BATCH], [f32; BATCH]) {
+    let a = columns(&sums.each_ref().map(|s| s.a.to_array()));
+    let c = [0, 1, 2].map(|k| columns(&sums.each_ref().map(|s| s.c[k].to_array())));
+    let weight = f32x8::new(sums.each_ref().map(|s| s.weight));
+    let n = V3::gather(normals);
+    let half = f32x8::splat(0.5);
+    let two = f32x8::splat(2.0);
+    // `Transport::corrected`.
+    let g = [sym_mul(&c[0], n), sym_mul(&c[1], n), sym_mul(&c[2], n)];
+    let m = [
+        a[0] - g[0].x,
+        a[1] - half * (g[0].y + g[1].x),
+        a[2] - half * (g[0].z + g[2].x),
+        a[3] - g[1].y,
+        a[4] - half * (g[1].z + g[2].y),
+        a[5] - g[2].z,
+    ];
+    // `project`, then `scaled` by the inverse weight; zero where no weight.
+    let g = sym_mul(&m, n);
+    let h = g - n * (half * g.dot(n));
+    let inverse = f32x8::ONE / weight;
+    let unweighted = weight.cmp_le(f32x8::ZERO);
+    let mean = [
+        m[0] - two * n.x * h.x,
+        m[1] - (n.x * h.y + h.x * n.y),
+        m[2] - (n.x * h.z + h.x * n.z),
+        m[3] - two * n.y * h.y,
+        m[4] - (n.y * h.z + h.y * n.z),
+        m[5] - two * n.z * h.z,
+    ]
+    .map(|x| unweighted.blend(f32x8::ZERO, x * inverse));
+    let disagreement = disagreement(&columns(raws), &mean);
+    let shares = (share_between(disagreement, SCATTER, NOISE)
+        - (f32x8::ONE - share_between(disagreement, TWICING_FULL, TWICING_NONE)))
+    .to_array();
+    let mean = mean.map(f32x8::to_array);
+    let packed = std::array::from_fn(|l| std::array::from_fn(|i| mean[i][l]));
+    (packed, shares)
 }
