@@ -759,8 +759,7 @@ fn round_to_i64(x: f64) -> i64 {
 }
 
 /// Spreads the low 21 bits of `x` to every third bit.
-#[inline]
-fn spread_bits(x: u64) -> u64 {
+const fn spread_bits(x: u64) -> u64 {
     let mut x = x & 0x1f_ffff;
     x = (x | x << 32) & 0x001f_0000_0000_ffff;
     x = (x | x << 16) & 0x001f_0000_ff00_00ff;
@@ -770,10 +769,22 @@ fn spread_bits(x: u64) -> u64 {
     x
 }
 
-/// The Morton (Z-order) code of a cell.
+/// Every coarse-cell coordinate ([`ORDER_BITS`] bits) spread to every third bit: a table
+/// (4 KiB, in L1) where shifting and masking took a third of the weld's key computation.
+static SPREAD_CELL: [u32; 1 << ORDER_BITS] = {
+    let mut table = [0u32; 1 << ORDER_BITS];
+    let mut x = 0;
+    while x < table.len() {
+        table[x] = spread_bits(x as u64) as u32;
+        x += 1;
+    }
+    table
+};
+
+/// The Morton (Z-order) code of a coarse cell (each coordinate below `1 << ORDER_BITS`).
 #[inline]
-fn morton(cell: [u64; 3]) -> u64 {
-    spread_bits(cell[0]) | spread_bits(cell[1]) << 1 | spread_bits(cell[2]) << 2
+fn morton(cell: [usize; 3]) -> u64 {
+    u64::from(SPREAD_CELL[cell[0]] | SPREAD_CELL[cell[1]] << 1 | SPREAD_CELL[cell[2]] << 2)
 }
 
 /// Stable least-significant-digit radix sort of `data` by its bits `32..32 + key_bits` (the
@@ -902,13 +913,15 @@ fn weld_positions(
     let fine_key = |p: DVec3| [fine(p.x), fine(p.y), fine(p.z)];
     // The coarse cell, computed from the weld cell so that no weld cell straddles two.
     let side = f64::from(1u32 << ORDER_BITS);
-    let coarse = |k: i64, x: f64| -> u64 {
+    let coarse = |k: i64, x: f64| -> usize {
         let at = if tolerance > 0.0 {
             k as f64 * tolerance
         } else {
             x
         };
-        ((at + 0.5) * side).clamp(0.0, side - 1.0) as u64
+        // Clamped, so the signed conversion (one instruction, where an unsigned one is a
+        // sequence) gives the same.
+        ((at + 0.5) * side).clamp(0.0, side - 1.0) as i32 as usize
     };
     let keys = par_map(n, |i| {
         let p = input_normalized(i);
