@@ -38,7 +38,7 @@ use wide::f32x8;
 use super::mesh::{PARALLEL_MIN, SurfaceMesh, VERTEX_CHUNK, par_for_each_mut, par_map};
 
 mod batch;
-use batch::BATCH;
+use batch::{BATCH, LastPass, LastPassInputs};
 
 /// Which curvature estimator to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -171,8 +171,8 @@ fn tilt_share(ratio: f32) -> f32 {
     share_between(ratio, TILT_KEEP, TILT_FULL)
 }
 
-/// Where [`SurfaceMesh::rounding_second_share`]'s ratio of the raw fits' f32 rounding noise
-/// to the average's bias is below this, twicing stays ...
+/// Where the ratio of the raw fits' f32 rounding noise to the average's bias is below this
+/// (the last pass's rounding rule, [`SurfaceMesh::last_pass`]), twicing stays ...
 const TWICE_ROUNDING_NONE: f32 = 1.5;
 /// ... and from this on the vertex takes K(K(T)) in full. Measured medians: regular and
 /// jittered meshes 0.01–0.22 (tori, ellipsoids, spheres, cylinders), the 6:1 sliver torus
@@ -362,8 +362,16 @@ impl SurfaceMesh {
             areas: self.point_areas(),
         };
         let (_, second, deep) = self.smoothed_averages(&planes, &mut tensors);
-        Curvature::from_fn(self.vertex_count(), self.scale, true, |v| {
-            self.last_pass(&planes, v, |j| &tensors[j], &second, deep.as_ref())
+        Curvature::from_batches(self.vertex_count(), self.scale, true, |vertices| {
+            let len = vertices.len();
+            let pass = self.last_pass(&planes, vertices, |j| &tensors[j], &second, deep.as_ref());
+            std::array::from_fn(|l| {
+                if l < len {
+                    pass.principal(l)
+                } else {
+                    (0.0, 0.0, DVec3::ZERO, DVec3::ZERO)
+                }
+            })
         })
     }
 
@@ -422,9 +430,10 @@ impl SurfaceMesh {
             tensors,
             &mut unused,
             |vertices, before, _, values| {
-                for v in vertices {
-                    let (k1, k2, _, _) =
-                        self.last_pass(&planes, v, |j| before.get(j), &second, deep.as_ref());
+                let len = vertices.len();
+                let pass =
+                    self.last_pass(&planes, vertices, |j| before.get(j), &second, deep.as_ref());
+                for &(k1, k2) in &pass.principal_values()[..len] {
                     let [k1, k2, mean, gauss] = output_values(k1, k2, inverse_scale);
                     values.push([k1, k2, mean, gauss, 0.0, 0.0]);
                 }
@@ -432,11 +441,83 @@ impl SurfaceMesh {
         );
     }
 
-    /// The default estimator's last step at `v`, reading the first averages K(T) through
-    /// `tensor`: per the vertex's `second` share, twicing, K(T) itself, or a second average
-    /// (from `deep` where noise asks for one), then the principal curvatures and directions.
+    /// The default estimator's last step for a run of up to [`BATCH`] consecutive vertices,
+    /// reading the first averages K(T) through `tensor`: per vertex its `second` share,
+    /// twicing, K(T) itself, or a second average (from `deep` where noise asks for one), then
+    /// the tangent tensor in the vertex's frame. Per vertex it gathers the ring's sums; the
+    /// read-out, with its divisions and square roots, runs side by side
+    /// ([`LastPassInputs::read_out`]).
+    ///
+    /// The rounding rule: where twicing is due (a negative share), the share rises to at least
+    /// `−1 + 2 s`, s rising from 0 to 1 as the ratio of the input's f32 rounding to the
+    /// average's bias goes from [`TWICE_ROUNDING_NONE`] to [`TWICE_ROUNDING_FULL`]. The
+    /// rounding ε (half an ulp of the vertex's input coordinates) perturbs the normal
+    /// differences across the ring's shortest edge by about ε/h_min, a raw tensor by ε/h_min²,
+    /// relatively ε/(h_min² |K|), K = K(T); one average's relative bias is about (h |K|)², h the
+    /// ring's RMS edge, so the ratio is `ε / (h_min² h² |K|³)`. Where it is large, twicing
+    /// would keep noise that more averaging removes: on the 6:1 sliver cylinder (ratio median
+    /// 10.6) the error was 0.036 % with twicing, 0.015 % with the rule (libigl 0.016 %).
     #[inline(always)]
     fn last_pass<'t>(
+        &self,
+        planes: &TangentPlanes,
+        vertices: Range<usize>,
+        tensor: impl Fn(usize) -> &'t Packed,
+        second: &[f32],
+        deep: Option<&NoiseAverages>,
+    ) -> LastPass {
+        let mut inputs = LastPassInputs::default();
+        for (l, v) in vertices.enumerate() {
+            let normal = planes.normals[v];
+            let share = second[v];
+            if normal == Vec3::ZERO {
+                continue;
+            }
+            inputs.normal[l] = normal;
+            inputs.once[l] = unpack(tensor(v));
+            inputs.share[l] = share;
+            if share == 0.0 {
+                continue;
+            }
+            // The ring's edge lengths serve both the rounding rule and the weights: one walk.
+            self.with_ring_scratch(v, |ring_weights| {
+                let edges = self.ring_lengths_squared(v, ring_weights);
+                if share < 0.0 {
+                    inputs.shortest[l] = edges.min;
+                    inputs.mean[l] = edges.mean();
+                    inputs.rounding[l] = self.input_rounding(v);
+                }
+                self.smoothing_weights(planes, v, &edges, ring_weights);
+                let ring_weights = &*ring_weights;
+                // Only a positive share reads the deeper average: the rounding rule, which
+                // may raise a negative one, applies where `deep` gives no share.
+                match deep {
+                    Some(deep) if share > 0.0 && deep.share[v] > 0.0 => {
+                        let deep_share = deep.share[v];
+                        let frame = Frame::new(normal);
+                        let deeper = self
+                            .smoothing_sum(planes, &deep.tensors, ring_weights, v)
+                            .read(&frame);
+                        inputs.read[l] = Some(if deep_share == 1.0 {
+                            deeper
+                        } else {
+                            let twice = self
+                                .smoothing_sum_of(planes, &tensor, ring_weights, v)
+                                .read(&frame);
+                            std::array::from_fn(|i| twice[i] + deep_share * (deeper[i] - twice[i]))
+                        });
+                    }
+                    _ => inputs.sum[l] = self.smoothing_sum_of(planes, &tensor, ring_weights, v),
+                }
+            });
+        }
+        inputs.read_out()
+    }
+
+    /// [`last_pass`](Self::last_pass) for the one vertex `v`, with its principal curvatures
+    /// and directions: the test reference.
+    #[cfg(test)]
+    fn one_vertex_last_pass<'t>(
         &self,
         planes: &TangentPlanes,
         v: usize,
@@ -796,17 +877,10 @@ impl SurfaceMesh {
         normals
     }
 
-    /// The least share of the second average (−1: twicing, up to 1: K(K(T))) that vertex `v`
-    /// takes for the f32 rounding of the input, `edges` being its ring's
-    /// ([`ring_lengths_squared`](Self::ring_lengths_squared)) and `level` |K(T)| (Frobenius
-    /// norm). The
-    /// rounding ε (half an ulp) perturbs the normal differences across the ring's shortest
-    /// edge by about ε/h_min, a raw tensor by ε/h_min², relatively ε/(h_min² |K|); one
-    /// average's relative bias is about (h |K|)², h the ring's RMS edge. Where the first
-    /// outweighs the second ([`TWICE_ROUNDING_NONE`], [`TWICE_ROUNDING_FULL`]), twicing would
-    /// keep noise that more averaging removes: on the 6:1 sliver cylinder (ratio median 10.6)
-    /// the error was 0.036 % with twicing, 0.015 % with this (libigl 0.016 %).
-    #[inline(always)]
+    /// The rounding rule of [`last_pass`](Self::last_pass) for one vertex, `edges` being its
+    /// ring's ([`ring_lengths_squared`](Self::ring_lengths_squared)) and `level` |K(T)|: the
+    /// test reference.
+    #[cfg(test)]
     fn rounding_second_share(&self, v: usize, edges: &RingEdges, level: f32) -> f32 {
         let shape = edges.min * edges.mean() * f64::from(level).powi(3);
         let ratio = (self.input_rounding(v) / shape.max(f64::MIN_POSITIVE)) as f32;
@@ -1263,6 +1337,25 @@ impl Curvature {
         directions: bool,
         principal: impl Fn(usize) -> (f64, f64, DVec3, DVec3) + Sync,
     ) -> Self {
+        Self::from_batches(n, scale, directions, |vertices| {
+            std::array::from_fn(|l| {
+                if l < vertices.len() {
+                    principal(vertices.start + l)
+                } else {
+                    (0.0, 0.0, DVec3::ZERO, DVec3::ZERO)
+                }
+            })
+        })
+    }
+
+    /// [`from_fn`](Self::from_fn) with `principal` called on runs of up to [`BATCH`]
+    /// consecutive vertices, lane `l` for the run's `l`-th vertex.
+    fn from_batches(
+        n: usize,
+        scale: f64,
+        directions: bool,
+        principal: impl Fn(Range<usize>) -> [(f64, f64, DVec3, DVec3); BATCH] + Sync,
+    ) -> Self {
         let inverse_scale = 1.0 / scale;
         let direction_len = if directions { n } else { 0 };
         let mut out = Self {
@@ -1302,13 +1395,17 @@ impl Curvature {
             .collect();
         chunks.into_par_iter().for_each(
             |(start, k1_out, k2_out, mean, gauss, mut dir1, mut dir2)| {
-                for i in 0..k1_out.len() {
-                    let (k1, k2, d1, d2) = principal(start + i);
-                    [k1_out[i], k2_out[i], mean[i], gauss[i]] =
-                        output_values(k1, k2, inverse_scale);
-                    if let (Some(dir1), Some(dir2)) = (dir1.as_deref_mut(), dir2.as_deref_mut()) {
-                        dir1[i] = d1.as_vec3();
-                        dir2[i] = d2.as_vec3();
+                for first in (0..k1_out.len()).step_by(BATCH) {
+                    let run = first..(first + BATCH).min(k1_out.len());
+                    let lanes = principal(start + run.start..start + run.end);
+                    for (i, &(k1, k2, d1, d2)) in run.zip(&lanes) {
+                        [k1_out[i], k2_out[i], mean[i], gauss[i]] =
+                            output_values(k1, k2, inverse_scale);
+                        if let (Some(dir1), Some(dir2)) = (dir1.as_deref_mut(), dir2.as_deref_mut())
+                        {
+                            dir1[i] = d1.as_vec3();
+                            dir2[i] = d2.as_vec3();
+                        }
                     }
                 }
             },
@@ -1820,13 +1917,7 @@ mod tests {
             1,
         );
         // Noise on one patch only, so that most of the mesh lies beyond the reach.
-        let h = torus.mean_edge_length() as f32;
-        for (i, (p, n)) in torus.positions.iter_mut().zip(&torus.normals).enumerate() {
-            if p.x > 0.8 && p.y.abs() < 0.4 {
-                let pseudo_random = ((i as f32 * 12.9898).sin() * 43758.547).fract();
-                *p += *n * (0.2 * h * (pseudo_random - 0.5));
-            }
-        }
+        add_noisy_patch(&mut torus);
         let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
         let (normals, mut once) = refined_and_raw(&mesh);
         let planes = TangentPlanes {
@@ -1921,6 +2012,83 @@ mod tests {
         ] {
             assert!(count > 0, "no vertex takes {name}");
         }
+    }
+
+    /// The last pass reads out eight vertices side by side; each must get what the one-vertex
+    /// last pass gives, bit for bit, values and directions: on a torus whose shares span
+    /// twicing, blends and noise (some vertices reading the deeper average, in part or in
+    /// full), and on a fine torus far from the origin, where the rounding rule raises
+    /// twicing's share.
+    #[test]
+    fn batched_last_pass_is_the_one_vertex_last_pass() {
+        let mut noisy = torus_of_several_chunks();
+        add_noisy_patch(&mut noisy);
+        let mut far = tessellate(
+            Surface::Torus {
+                major: 1.0,
+                minor: 0.4,
+            },
+            96,
+            48,
+            Tessellation::Regular,
+            1,
+        );
+        for p in &mut far.positions {
+            *p += Vec3::splat(3000.0);
+        }
+        let (mut deep_lanes, mut rounding_lanes) = (0, 0);
+        for torus in [noisy, far] {
+            let mesh = SurfaceMesh::new(&torus.positions, &torus.indices).expect("torus");
+            let (normals, mut tensors) = refined_and_raw(&mesh);
+            let planes = TangentPlanes {
+                normals: &normals,
+                areas: mesh.point_areas(),
+            };
+            let (_, second, deep) = mesh.smoothed_averages(&planes, &mut tensors);
+            let n = mesh.vertex_count();
+            if let Some(deep) = &deep {
+                deep_lanes += deep.share.iter().filter(|&&share| share > 0.0).count();
+            }
+            for first in (0..n).step_by(BATCH).chain([n - 3]) {
+                let run = first..(first + BATCH).min(n);
+                let pass = mesh.last_pass(
+                    &planes,
+                    run.clone(),
+                    |j| &tensors[j],
+                    &second,
+                    deep.as_ref(),
+                );
+                let values = pass.principal_values();
+                for (l, v) in run.enumerate() {
+                    let reference = mesh.one_vertex_last_pass(
+                        &planes,
+                        v,
+                        |j| &tensors[j],
+                        &second,
+                        deep.as_ref(),
+                    );
+                    let (k1, k2, d1, d2) = pass.principal(l);
+                    let bits = |(k1, k2, d1, d2): (f64, f64, DVec3, DVec3)| {
+                        [k1, k2, d1.x, d1.y, d1.z, d2.x, d2.y, d2.z].map(f64::to_bits)
+                    };
+                    assert_eq!(bits((k1, k2, d1, d2)), bits(reference), "vertex {v}");
+                    assert_eq!(values[l].0.to_bits(), k1.to_bits(), "vertex {v} k1");
+                    assert_eq!(values[l].1.to_bits(), k2.to_bits(), "vertex {v} k2");
+                    if second[v] < 0.0 {
+                        let frame = Frame::new(normals[v]);
+                        let [kuu, kuw, kww] = frame.tangent(&unpack(&tensors[v]));
+                        let level = (kuu * kuu + 2.0 * kuw * kuw + kww * kww).sqrt();
+                        let edges = mesh
+                            .with_ring_scratch(v, |lengths| mesh.ring_lengths_squared(v, lengths));
+                        if mesh.rounding_second_share(v, &edges, level) > second[v] {
+                            rounding_lanes += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(deep_lanes > 0, "no vertex reads the deeper average");
+        assert!(rounding_lanes > 0, "the rounding rule raises no share");
     }
 
     /// [`SurfaceMesh::curvature_values`] computes the default's last pass in place, chunk

@@ -13,11 +13,12 @@
 
 use std::ops::{Add, Mul, Range, Sub};
 
-use glam::Vec3;
-use wide::{CmpGt, CmpLe, f32x8, f64x4};
+use glam::{DVec3, Vec3};
+use wide::{CmpEq, CmpGt, CmpLe, CmpLt, CmpNe, f32x8, f64x4};
 
 use super::{
-    FaceFit, Frame, NOISE, Packed, SCATTER, Sym, TWICING_FULL, TWICING_NONE, Tilt, Transport,
+    FaceFit, Frame, NOISE, Packed, SCATTER, Sym, TWICE_ROUNDING_FULL, TWICE_ROUNDING_NONE,
+    TWICING_FULL, TWICING_NONE, Tilt, Transport,
 };
 use crate::mesh::SurfaceMesh;
 
@@ -546,9 +547,6 @@ fn tilts_from_moments(m: &[f32x8; 14], u: V3, w: V3, ring_len: f32x8) -> (V3, f3
     }
     let [a, b, c] = abc.map(joined);
     let (half, two) = (f32x8::splat(0.5), f32x8::splat(2.0));
-    // Negated by the sign bit, as scalar negation is (wide's `-x` is `0 − x`, which loses a
-    // zero's sign).
-    let negated = |x: f32x8| x ^ f32x8::splat(-0.0);
     let b1 = negated(uh + half * (a * uuu + two * b * uuw + c * uww));
     let b2 = negated(wh + half * (a * uuw + two * b * uww + c * www));
     let inverse = f32x8::ONE / det;
@@ -566,6 +564,13 @@ fn tilts_from_moments(m: &[f32x8; 14], u: V3, w: V3, ring_len: f32x8) -> (V3, f3
         undetermined.blend(f32x8::ZERO, edge),
         undetermined.blend(f32x8::ZERO, curvature),
     )
+}
+
+/// `-x` as scalar negation is: the sign bit flipped (wide's `-x` is `0 − x`, which loses a
+/// zero's sign).
+#[inline(always)]
+fn negated(x: f32x8) -> f32x8 {
+    x ^ f32x8::splat(-0.0)
 }
 
 /// Component `i` of eight tensors (or sums) `rows` in lane `l` = row `l`.
@@ -626,22 +631,11 @@ pub(super) fn first_averages(
     normals: &[Vec3; BATCH],
     raws: &[Sym; BATCH],
 ) -> ([Packed; BATCH], [f32; BATCH]) {
-    let a = columns(&sums.each_ref().map(|s| s.a.to_array()));
-    let c = [0, 1, 2].map(|k| columns(&sums.each_ref().map(|s| s.c[k].to_array())));
-    let weight = f32x8::new(sums.each_ref().map(|s| s.weight));
+    let (a, c, weight) = transposed(sums);
     let n = V3::gather(normals);
     let half = f32x8::splat(0.5);
     let two = f32x8::splat(2.0);
-    // `Transport::corrected`.
-    let g = [sym_mul(&c[0], n), sym_mul(&c[1], n), sym_mul(&c[2], n)];
-    let m = [
-        a[0] - g[0].x,
-        a[1] - half * (g[0].y + g[1].x),
-        a[2] - half * (g[0].z + g[2].x),
-        a[3] - g[1].y,
-        a[4] - half * (g[1].z + g[2].y),
-        a[5] - g[2].z,
-    ];
+    let m = corrected(&a, &c, n);
     // `project`, then `scaled` by the inverse weight; zero where no weight.
     let g = sym_mul(&m, n);
     let h = g - n * (half * g.dot(n));
@@ -663,4 +657,181 @@ pub(super) fn first_averages(
     let mean = mean.map(f32x8::to_array);
     let packed = std::array::from_fn(|l| std::array::from_fn(|i| mean[i][l]));
     (packed, shares)
+}
+
+/// Eight [`Transport`] sums in lanes: `A`, the `C_k` and the weights.
+#[inline(always)]
+fn transposed(sums: &[Transport; BATCH]) -> (Sym8, [Sym8; 3], f32x8) {
+    let a = columns(&sums.each_ref().map(|s| s.a.to_array()));
+    let c = [0, 1, 2].map(|k| columns(&sums.each_ref().map(|s| s.c[k].to_array())));
+    let weight = f32x8::new(sums.each_ref().map(|s| s.weight));
+    (a, c, weight)
+}
+
+/// [`Transport::corrected`] in eight lanes, from [`transposed`] sums.
+#[inline(always)]
+fn corrected(a: &Sym8, c: &[Sym8; 3], n: V3) -> Sym8 {
+    let half = f32x8::splat(0.5);
+    let g = [sym_mul(&c[0], n), sym_mul(&c[1], n), sym_mul(&c[2], n)];
+    [
+        a[0] - g[0].x,
+        a[1] - half * (g[0].y + g[1].x),
+        a[2] - half * (g[0].z + g[2].x),
+        a[3] - g[1].y,
+        a[4] - half * (g[1].z + g[2].y),
+        a[5] - g[2].z,
+    ]
+}
+
+/// Eight tangent frames `(u, w)`, lane by lane as [`Frame::new`] for a nonzero normal (a zero
+/// normal's lane is left to the caller).
+#[inline(always)]
+fn frames(n: V3) -> (V3, V3) {
+    let sign = f32x8::ONE | (n.z & f32x8::splat(-0.0));
+    let a = f32x8::splat(-1.0) / (sign + n.z);
+    let b = n.x * n.y * a;
+    (
+        V3 {
+            x: f32x8::ONE + sign * n.x * n.x * a,
+            y: sign * b,
+            z: negated(sign) * n.x,
+        },
+        V3 {
+            x: b,
+            y: sign + n.y * n.y * a,
+            z: negated(n.y),
+        },
+    )
+}
+
+/// [`Frame::tangent`] in eight lanes: `[kuu, kuw, kww]` of the world tensors `m`.
+#[inline(always)]
+fn tangent(m: &Sym8, u: V3, w: V3) -> [f32x8; 3] {
+    let mu = sym_mul(m, u);
+    [mu.dot(u), mu.dot(w), sym_mul(m, w).dot(w)]
+}
+
+/// What the default estimator's last pass gathers per vertex before its read-out
+/// (`SurfaceMesh::last_pass`), for eight vertices; lanes past the run's end stay as
+/// `Default` leaves them (zero normal: flat).
+#[derive(Default)]
+pub(super) struct LastPassInputs {
+    /// The vertex's unit normal (zero: no tangent plane; the lane's result is zero).
+    pub(super) normal: [Vec3; BATCH],
+    /// Its first average K(T), a world tensor.
+    pub(super) once: [Sym; BATCH],
+    /// Its share of the second average before the rounding rule.
+    pub(super) share: [f32; BATCH],
+    /// Where the share is negative: the ring's shortest and mean squared edge and the input's
+    /// rounding at the vertex (the last pass's rounding rule).
+    pub(super) shortest: [f64; BATCH],
+    pub(super) mean: [f64; BATCH],
+    pub(super) rounding: [f64; BATCH],
+    /// Where the share is nonzero: the ring's weighted sum of K(T), to be read in the plane...
+    pub(super) sum: [Transport; BATCH],
+    /// ... unless the vertex takes a deeper average: then the second average as read.
+    pub(super) read: [Option<[f32; 3]>; BATCH],
+}
+
+/// The last pass's result for eight vertices: their frames and final tangent tensors.
+pub(super) struct LastPass {
+    u: V3,
+    w: V3,
+    n: V3,
+    k: [f32x8; 3],
+    flat: f32x8,
+}
+
+impl LastPassInputs {
+    /// The read-out, lane by lane as the one-vertex last pass: the frame, K(T) in it, the
+    /// rounding rule's share, the second average read in the plane, and their blend.
+    #[inline(always)]
+    pub(super) fn read_out(&self) -> LastPass {
+        let n = V3::gather(&self.normal);
+        let zero = f32x8::ZERO;
+        let flat = n.x.cmp_eq(zero) & n.y.cmp_eq(zero) & n.z.cmp_eq(zero);
+        let (u, w) = frames(n);
+        let [kuu, kuw, kww] = tangent(&columns(&self.once), u, w);
+        let two = f32x8::splat(2.0);
+        // The rounding rule, where the share is negative.
+        let share = f32x8::new(self.share);
+        let level = halves((kuu * kuu + two * kuw * kuw + kww * kww).sqrt());
+        let ratio: [f64x4; 2] = std::array::from_fn(|h| {
+            let at =
+                |x: &[f64; BATCH]| f64x4::new([x[4 * h], x[4 * h + 1], x[4 * h + 2], x[4 * h + 3]]);
+            let shape = at(&self.shortest) * at(&self.mean) * (level[h] * level[h] * level[h]);
+            at(&self.rounding) / shape.max(f64x4::splat(f64::MIN_POSITIVE))
+        });
+        let rounding_share = f32x8::splat(-1.0)
+            + two * share_between(joined(ratio), TWICE_ROUNDING_NONE, TWICE_ROUNDING_FULL);
+        let share = share.cmp_lt(zero).blend(share.max(rounding_share), share);
+        // The second average: read in the plane (`Transport::read`), or as gathered.
+        let (a, c, weight) = transposed(&self.sum);
+        let inverse = f32x8::ONE / weight;
+        let [suu, suw, sww] = tangent(&corrected(&a, &c, n), u, w);
+        let unweighted = weight.cmp_le(zero);
+        let read = |x: f32x8| unweighted.blend(zero, x * inverse);
+        let gathered = self.read.map(|r| r.unwrap_or_default());
+        let was_read = f32x8::new(self.read.map(|r| {
+            if r.is_some() {
+                f32::from_bits(u32::MAX)
+            } else {
+                0.0
+            }
+        }));
+        let second =
+            |i: usize, own: f32x8| was_read.blend(f32x8::new(gathered.map(|g| g[i])), read(own));
+        let (suu, suw, sww) = (second(0, suu), second(1, suw), second(2, sww));
+        let takes = share.cmp_ne(zero);
+        let blend = |k: f32x8, s: f32x8| takes.blend(k + share * (s - k), k);
+        LastPass {
+            u,
+            w,
+            n,
+            k: [blend(kuu, suu), blend(kuw, suw), blend(kww, sww)],
+            flat,
+        }
+    }
+}
+
+impl LastPass {
+    /// Lane by lane, the principal curvatures in normalised units as `principal` gives them
+    /// (no directions), `(0, 0)` where flat.
+    #[inline(always)]
+    pub(super) fn principal_values(&self) -> [(f64, f64); BATCH] {
+        let [a, b, c] = self.k.map(halves);
+        let flat = self.flat.to_array();
+        let mut values = [(0.0, 0.0); BATCH];
+        for h in 0..2 {
+            let half = f64x4::splat(0.5);
+            let half_diff = half * (a[h] - c[h]);
+            let radius = (half_diff * half_diff + b[h] * b[h]).sqrt();
+            let mid = half * (a[h] + c[h]);
+            let (k1, k2) = ((mid + radius).to_array(), (mid - radius).to_array());
+            for i in 0..4 {
+                let l = 4 * h + i;
+                if flat[l].to_bits() == 0 {
+                    values[l] = (k1[i], k2[i]);
+                }
+            }
+        }
+        values
+    }
+
+    /// Lane `l`'s principal curvatures and directions (`principal`), zero where flat.
+    #[inline(always)]
+    pub(super) fn principal(&self, l: usize) -> (f64, f64, DVec3, DVec3) {
+        if self.flat.to_array()[l].to_bits() != 0 {
+            return (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
+        }
+        let lane = |v: V3| {
+            DVec3::new(
+                f64::from(v.x.to_array()[l]),
+                f64::from(v.y.to_array()[l]),
+                f64::from(v.z.to_array()[l]),
+            )
+        };
+        let k = self.k.map(|k| f64::from(k.to_array()[l]));
+        super::principal(k, lane(self.u), lane(self.w), lane(self.n))
+    }
 }
