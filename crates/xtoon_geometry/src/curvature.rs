@@ -241,7 +241,7 @@ impl SurfaceMesh {
     /// last pass is done, so none of it is held while the values are split into columns and
     /// scattered. Every value is bit-identical to scattering those of `curvature_values`.
     pub fn into_curvature_values(mut self, method: CurvatureMethod) -> Curvature {
-        let (values, map) = if method == CurvatureMethod::Smoothed {
+        if method == CurvatureMethod::Smoothed {
             // The metric reads the face list; the raw tensors' fit reads the faces back from
             // the rings, so the list is not held beside the tensors. Cached normals are taken,
             // not copied.
@@ -258,15 +258,11 @@ impl SurfaceMesh {
             self.smoothed_values(normals, &mut tensors);
             let map = std::mem::take(&mut self.original_to_surface);
             drop(self);
-            let values = Curvature::from_packed_values(&tensors);
-            drop(tensors);
-            (values, map)
-        } else {
-            (
-                self.curvature_values(method),
-                std::mem::take(&mut self.original_to_surface),
-            )
-        };
+            // Split into columns and scattered in one pass.
+            return Curvature::from_packed_values_at(&tensors, map.len(), |i| map[i] as usize);
+        }
+        let values = self.curvature_values(method);
+        let map = std::mem::take(&mut self.original_to_surface);
         let scattered = |column: Vec<f32>| par_map(map.len(), |i| column[map[i] as usize]);
         Curvature {
             k1: scattered(values.k1),
@@ -1418,12 +1414,37 @@ impl Curvature {
     /// The values of each vertex from its `[k1, k2, H, K, _, _]` (as
     /// [`output_values`] gives them); no directions.
     fn from_packed_values(values: &[Packed]) -> Self {
-        let column = |i: usize| par_map(values.len(), |v| values[v][i]);
+        Self::from_packed_values_at(values, values.len(), |i| i)
+    }
+
+    /// The values of `len` entries, entry `i` those of vertex `vertex(i)` in `values` (as
+    /// [`from_packed_values`](Self::from_packed_values) has them): all four columns in one
+    /// pass.
+    fn from_packed_values_at(
+        values: &[Packed],
+        len: usize,
+        vertex: impl Fn(usize) -> usize + Sync,
+    ) -> Self {
+        let mut columns: [Vec<f32>; 4] = std::array::from_fn(|_| vec![0.0; len]);
+        let [k1, k2, mean, gauss] = &mut columns;
+        k1.par_chunks_mut(PARALLEL_MIN)
+            .zip(k2.par_chunks_mut(PARALLEL_MIN))
+            .zip(mean.par_chunks_mut(PARALLEL_MIN))
+            .zip(gauss.par_chunks_mut(PARALLEL_MIN))
+            .enumerate()
+            .for_each(|(chunk, (((k1, k2), mean), gauss))| {
+                let start = chunk * PARALLEL_MIN;
+                let outputs = k1.iter_mut().zip(k2).zip(mean).zip(gauss);
+                for (i, (((k1, k2), mean), gauss)) in (start..).zip(outputs) {
+                    [*k1, *k2, *mean, *gauss, _, _] = values[vertex(i)];
+                }
+            });
+        let [k1, k2, mean, gauss] = columns;
         Self {
-            k1: column(0),
-            k2: column(1),
-            mean: column(2),
-            gauss: column(3),
+            k1,
+            k2,
+            mean,
+            gauss,
             dir1: Vec::new(),
             dir2: Vec::new(),
         }
