@@ -136,9 +136,9 @@ struct FaceFit {
 const SMOOTHING_RADIUS: f64 = 1.75;
 
 /// Where the raw tensor and its one-pass average K(T) disagree by less than this
-/// ([`disagreement`](batch::disagreement)), the default removes the average's own bias in full by twicing
-/// (Tukey 1977): `2 K(T) − K(K(T))`, whose kernel is flat to fourth order, so a smooth
-/// field keeps its values while the tessellation's vertex-to-vertex scatter is still
+/// ([`disagreement`](batch::disagreement)), the default removes the average's own bias in
+/// full by twicing (Tukey 1977): `2 K(T) − K(K(T))`, whose kernel is flat to fourth order, so
+/// a smooth field keeps its values while the tessellation's vertex-to-vertex scatter is still
 /// averaged out ...
 const TWICING_FULL: f32 = 0.0006;
 /// ... and from this on it takes the plain average K(T), blending linearly in between.

@@ -1,4 +1,5 @@
-//! The Rusinkiewicz face fit, eight faces at a time, and the default estimator's face stage.
+//! Eight at a time: the Rusinkiewicz face fit and the default estimator's face stage, its
+//! normal refinement's tilt fits, and the read-outs of its ring averages.
 //!
 //! One face at a time the fit is about 250 dependent f64 operations, which as the default
 //! estimator's face stage would take 40 % of its time. Here lane `l` of every vector holds face
@@ -772,6 +773,7 @@ impl LastPassInputs {
         let unweighted = weight.cmp_le(zero);
         let read = |x: f32x8| unweighted.blend(zero, x * inverse);
         let gathered = self.read.map(|r| r.unwrap_or_default());
+        // All-ones lanes: a mask.
         let was_read = f32x8::new(self.read.map(|r| {
             if r.is_some() {
                 f32::from_bits(u32::MAX)
