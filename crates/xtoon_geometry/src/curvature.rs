@@ -489,25 +489,46 @@ impl SurfaceMesh {
                 // may raise a negative one, applies where `deep` gives no share.
                 match deep {
                     Some(deep) if share > 0.0 && deep.share[v] > 0.0 => {
-                        let deep_share = deep.share[v];
                         let frame = Frame::new(normal);
-                        let deeper = self
-                            .smoothing_sum(planes, &deep.tensors, ring_weights, v)
-                            .read(&frame);
-                        inputs.read[l] = Some(if deep_share == 1.0 {
-                            deeper
-                        } else {
-                            let twice = self
-                                .smoothing_sum_of(planes, &tensor, ring_weights, v)
-                                .read(&frame);
-                            std::array::from_fn(|i| twice[i] + deep_share * (deeper[i] - twice[i]))
-                        });
+                        inputs.read[l] = Some(self.deeper_average(
+                            planes,
+                            v,
+                            &tensor,
+                            ring_weights,
+                            &frame,
+                            deep,
+                        ));
                     }
                     _ => inputs.sum[l] = self.smoothing_sum_of(planes, &tensor, ring_weights, v),
                 }
             });
         }
         inputs.read_out()
+    }
+
+    /// The second average at `v` for a vertex that takes a share of the deeper one
+    /// (`deep.share[v] > 0`), read in `frame`: the deeper average, or its blend with the
+    /// plain one K(K(T)) (`tensor` reading K(T)), with the ring's `ring_weights`.
+    fn deeper_average<'t>(
+        &self,
+        planes: &TangentPlanes,
+        v: usize,
+        tensor: impl Fn(usize) -> &'t Packed,
+        ring_weights: &[f32],
+        frame: &Frame,
+        deep: &NoiseAverages,
+    ) -> [f32; 3] {
+        let deep_share = deep.share[v];
+        let deeper = self
+            .smoothing_sum(planes, &deep.tensors, ring_weights, v)
+            .read(frame);
+        if deep_share == 1.0 {
+            return deeper;
+        }
+        let twice = self
+            .smoothing_sum_of(planes, tensor, ring_weights, v)
+            .read(frame);
+        std::array::from_fn(|i| twice[i] + deep_share * (deeper[i] - twice[i]))
     }
 
     /// [`last_pass`](Self::last_pass) for the one vertex `v`, with its principal curvatures
@@ -542,25 +563,13 @@ impl SurfaceMesh {
                 }
                 self.smoothing_weights(planes, v, &edges, ring_weights);
                 let ring_weights = &*ring_weights;
-                let deep_share = match deep {
-                    Some(deep) if share > 0.0 => deep.share[v],
-                    _ => 0.0,
-                };
-                let again = || {
-                    self.smoothing_sum_of(planes, &tensor, ring_weights, v)
-                        .read(&frame)
-                };
-                let deeper = |deep: &NoiseAverages| {
-                    self.smoothing_sum(planes, &deep.tensors, ring_weights, v)
-                        .read(&frame)
-                };
                 Some(match deep {
-                    Some(deep) if deep_share == 1.0 => deeper(deep),
-                    Some(deep) if deep_share > 0.0 => {
-                        let (twice, deeper) = (again(), deeper(deep));
-                        std::array::from_fn(|i| twice[i] + deep_share * (deeper[i] - twice[i]))
+                    Some(deep) if share > 0.0 && deep.share[v] > 0.0 => {
+                        self.deeper_average(planes, v, &tensor, ring_weights, &frame, deep)
                     }
-                    _ => again(),
+                    _ => self
+                        .smoothing_sum_of(planes, &tensor, ring_weights, v)
+                        .read(&frame),
                 })
             })
         });
